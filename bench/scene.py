@@ -143,6 +143,11 @@ class Fem:
                         "its mean dilatation; locking-free under isochoric plastic flow; de "
                         "Souza Neto et al. 1996) or the standard fully integrated bilinear quad",
                         choices=("fbar", "full"))
+    stick_slip_length: float = _key(0.0, "elastic slip γ of the wall's stick law: each "
+                                    "sticking node's spring is μN/γ, so it slips after γ "
+                                    "whatever its pressure (ABAQUS's penalty friction; "
+                                    "fem/contact.py); 0 = a spring from the grain's shear "
+                                    "modulus", unit="m", lo=0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -179,6 +184,25 @@ class Analysis:
     rezone_equilibrium_iterations: int = _key(3, "Newton equilibrium iterations after each "
                                               "rezoning, before the time stepping resumes",
                                               lo=0)
+    # modelling hypotheses of the discharge (defaults = the model; sweeps/seed_hypotheses.toml)
+    friction_reset: bool = _key(False, "discharge: when the outlet opens, every wall node's "
+                                "stick point is reset to where it is (no elastic slip, zero "
+                                "friction traction to rebuild)")
+    initial_acceleration: str = _key("equilibrium", "discharge: the acceleration at the "
+                                     "opening, from M a = −R (equilibrium) or zero",
+                                     choices=("equilibrium", "zero"))
+    dynamic_wall_friction: float = _key(-1.0, "discharge: the wall friction coefficient once "
+                                        "the outlet opens (−1 = [wall] friction)", lo=-1)
+    start: str = _key("static_state", "discharge: start from the deformed static state, or "
+                      "from the undeformed mesh carrying the static stresses as initial "
+                      "stresses", choices=("static_state", "undeformed_with_stress"))
+    dynamic_gravity_factor: float = _key(1.0, "discharge: gravity during discharge as a "
+                                         "multiple of the static step's (2 = applied again on "
+                                         "top of the static state)", lo=0)
+    overpressure_baseline: str = _key("static", "discharge: the static state that C = p_n / "
+                                      "p_n,static divides by: the static step of this scene, "
+                                      "or an elastic static solve of the same silo",
+                                      choices=("static", "elastic_static"))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -456,6 +480,9 @@ def _cross_checks(sc: Scene) -> None:
             if t <= 0 or t >= a.end_time:
                 raise SceneError(f"[analysis] rezone_times contains {t:g} s, allowed "
                                  f"(0, end_time = {a.end_time:g})")
+        if -1.0 < a.dynamic_wall_friction < 0.0:
+            raise SceneError(f"[analysis] dynamic_wall_friction = {a.dynamic_wall_friction:g} "
+                             "is not allowed: −1 (= [wall] friction) or ≥ 0")
         if a.dt > a.end_time:
             raise SceneError(f"[analysis] dt = {a.dt:g} s is larger than end_time = "
                              f"{a.end_time:g} s")

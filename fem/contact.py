@@ -28,6 +28,15 @@ acts in series with the shear of the wall elements, and M/G = 2(1−ν)/(1−2ν
 as ν → ½ (51 at ν = 0.49). Tied to M, the stick spring was 500× the shear stiffness of a wall
 element there, so that a slide error of round-off size flipped stick and slip and Newton cycled
 between active sets from the first increment. c_T = 0.6 gives ε_T/ε_N = 0.1 at ν = 0.4.
+
+Alternatively (``slip_length`` γ > 0, scene key ``fem.stick_slip_length``) the stick spring of
+each pair is k_T = μN/γ, so that a sticking pair reaches the Coulomb limit after the same
+elastic slip γ whatever its pressure and the grain's stiffness: the "stiffness method for
+sticking friction" of ABAQUS/Standard's penalty friction, whose allowable elastic slip is an
+absolute distance or a fraction of a characteristic contact length (Abaqus/CAE User's Guide,
+"Configuring tangential behavior using the Penalty friction formulation", Elastic Slip; the
+stiffness rule μ·N over the permitted elastic slip as in the Nastran BFRIC entry, remark 3).
+Then T_trial = −(μN/γ)(slide − anchor), and in stick as in slip d(−T)/dx = k_T t + (T/N) k_N n.
 """
 
 from __future__ import annotations
@@ -89,11 +98,12 @@ class RigidWall:
     """A rigid polyline wall with Coulomb friction and penalty contact.
 
     ``vertices`` (nv, 2) ordered from the axis along the wall upward, ``parts`` one label per
-    segment (one of WALL_PARTS), ``friction`` μ, ``penalty`` ε_N in Pa/m.
+    segment (one of WALL_PARTS), ``friction`` μ, ``penalty`` ε_N in Pa/m, ``slip_length`` γ
+    in m (> 0: the stick spring μN/γ instead of ε_T; module docstring).
     """
 
     def __init__(self, vertices, parts, *, friction: float, penalty: float,
-                 tangential_ratio: float = TANGENTIAL_RATIO):
+                 tangential_ratio: float = TANGENTIAL_RATIO, slip_length: float = 0.0):
         parts = tuple(parts)
         bad = sorted(set(parts) - set(WALL_PARTS))
         if bad:
@@ -102,6 +112,9 @@ class RigidWall:
         self.friction = float(friction)
         self.penalty = float(penalty)
         self.tangential_penalty = float(penalty) * tangential_ratio
+        if slip_length < 0:
+            raise ValueError(f"slip length {slip_length} < 0")
+        self.slip_length = float(slip_length)
         self.scale = {p: 1.0 for p in set(parts)}
         self.set_vertices(vertices)
 
@@ -154,6 +167,11 @@ class RigidWall:
         return np.einsum("nsk,sk->ns", x_ref[:, None, :] - self.vertices[None, :-1, :],
                          self.direction)
 
+    def slides(self, x_ref: np.ndarray, u: np.ndarray, s_ref: np.ndarray) -> np.ndarray:
+        """(ns, nseg) slide of each node along each segment since its reference offset; a stick
+        point (anchor) equal to it means no elastic slip, T_trial = 0."""
+        return (self.reference_offsets(x_ref) - s_ref) + u @ self.direction.T
+
     def evaluate(self, x_ref: np.ndarray, u: np.ndarray, s_ref: np.ndarray,
                  anchor: np.ndarray, area: np.ndarray) -> ContactForces:
         """Contact forces and their stiffness for slave nodes at x = x_ref + u (ns, 2).
@@ -170,7 +188,7 @@ class RigidWall:
         gap_ref[np.abs(gap_ref) < CLOSED_GAP * float(self.s_vertex[-1])] = 0.0  # on the wall
         gap = gap_ref + u @ self.normal.T
         along = np.einsum("nsk,sk->ns", rel, self.direction) + u @ self.direction.T
-        slide = (np.einsum("nsk,sk->ns", rel, self.direction) - s_ref) + u @ self.direction.T
+        slide = self.slides(x_ref, u, s_ref)
         xi = along / self.length
         lo, hi = self._pair_ranges()
         scale = self._segment_scale()
@@ -178,8 +196,11 @@ class RigidWall:
         active = candidate & (gap <= 0.0)
 
         k_n = self.penalty * area[:, None] * scale[None, :]
-        k_t = self.tangential_penalty * area[:, None] * scale[None, :]
         normal_force = np.where(active, k_n * np.maximum(-gap, 0.0), 0.0)
+        if self.slip_length > 0:
+            k_t = self.friction * normal_force / self.slip_length
+        else:
+            k_t = self.tangential_penalty * area[:, None] * scale[None, :]
         t_trial = np.where(active, -k_t * (slide - anchor), 0.0)
         limit = self.friction * normal_force
         slipping = active & (np.abs(t_trial) >= limit)
@@ -195,7 +216,12 @@ class RigidWall:
         tn = np.einsum("si,sj->sij", t, n)
         coef_nn = np.where(active, k_n, 0.0)
         coef_tt = np.where(active & ~slipping, k_t, 0.0)
-        coef_tn = np.where(slipping, self.friction * k_n * direction, 0.0)
+        if self.slip_length > 0:   # T ∝ N in stick as in slip: d(−T)/dx ∋ (T/N) k_N n
+            coef_tn = np.where(active, k_n * np.divide(tangential, normal_force,
+                                                       out=np.zeros_like(k_n),
+                                                       where=normal_force > 0), 0.0)
+        else:
+            coef_tn = np.where(slipping, self.friction * k_n * direction, 0.0)
         stiffness = (np.einsum("ns,sij->nij", coef_nn, nn) + np.einsum("ns,sij->nij", coef_tt, tt)
                      + np.einsum("ns,sij->nij", coef_tn, tn))
         force = normal_force @ n + tangential @ t

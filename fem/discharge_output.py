@@ -214,19 +214,33 @@ def rezoning_variables(scene, model, result: DischargeResult, grid: np.ndarray) 
     return out
 
 
+def baseline_profile(scene, static_result, grid: np.ndarray) -> np.ndarray:
+    """p_n of another static solve ``static_result`` (:func:`fem.static.solve_static`) at the
+    wall points ``grid`` (s) of the discharge dataset."""
+    u = static_result.u
+    snap = Snapshot(0.0, u, np.zeros_like(u), static_result.history[-1].trial,
+                    np.zeros(static_result.model.mesh.t.shape[1], bool), model=static_result.model)
+    return _profiles_on_grid(scene, static_result.model, [snap], grid)[1]["p_n"][0]
+
+
 def discharge_dataset(scene, model, result: DischargeResult, *, run_time_s: float,
-                      static_stats: dict | None = None):
+                      static_stats: dict | None = None, baseline=None):
     """The wall-profile dataset of the discharge (``time`` = snapshot times, 0 = static) with
     the overpressure factor, the pressure change, slip flags, the energy series and the record
-    of every rezoning (dimension ``rezoning``)."""
+    of every rezoning (dimension ``rezoning``). ``baseline``: another static solve whose p_n C
+    divides by instead of the static step's (``analysis.overpressure_baseline``)."""
 
     prof = discharge_profiles(scene, model, result)
-    p_static = prof["p_n"][0]
+    p_static = prof["p_n"][0] if baseline is None else baseline_profile(scene, baseline,
+                                                                         prof["s"])
+    kind = scene.analysis.overpressure_baseline
     energy = result.energy
     e_dim = "energy_time"
     extra = {
         "p_n_static": xr.DataArray(p_static, dims=("s",), attrs={
-            "units": "Pa", "long_name": "normal wall pressure of the static filling step"}),
+            "units": "Pa", "baseline": kind, "long_name": "normal wall pressure of the static "
+            "filling step" if kind == "static" else "normal wall pressure of an elastic static "
+            "solve of the same silo (analysis.overpressure_baseline)"}),
         "overpressure": xr.DataArray(overpressure(prof["p_n"], p_static), dims=("time", "s"),
                                      attrs={"units": "1", "long_name":
                                             "overpressure factor p_n / p_n_static (NaN where "

@@ -81,16 +81,19 @@ class DischargeSystem:
     time to the outlet penalty scale.
     """
 
-    def __init__(self, model, opening: Callable[[float], float], young: float, poisson: float):
+    def __init__(self, model, opening: Callable[[float], float], young: float, poisson: float,
+                 gravity_factor: float = 1.0):
         self.model = model
         self.opening = opening
         self.young, self.poisson = young, poisson
         self.fixed = model.fixed_dofs
         self._weight = model.weight.copy()
-        self._element_gravity = model.element_gravity
+        self._element_gravity = model.element_gravity * gravity_factor
         self._gradients = model.G
         self._active_gradients = model.G
         self.passed = np.zeros(model.mesh.t.shape[1], bool)
+        if gravity_factor != 1.0:
+            self.set_passed(self.passed)
 
     def set_passed(self, passed: np.ndarray) -> None:
         """Mark ``passed`` elements: no internal force or stiffness, and their weight only on
@@ -366,18 +369,22 @@ class _Phase:
     account, and how its displacement maps to the displacement since the outlet opened
     (u_open = offset + u − u_start)."""
 
-    def __init__(self, scene, model, u0, state0, t0, *, v0=None, offset=None, u_start=None):
+    def __init__(self, scene, model, u0, state0, t0, *, v0=None, offset=None, u_start=None,
+                 zero_acceleration: bool = False):
         an = scene.analysis
         opening_time = an.opening_time
         self.model = model
         self.system = DischargeSystem(model, lambda t: outlet_scale(t, opening_time),
-                                      scene.solid.young, scene.solid.poisson)
+                                      scene.solid.young, scene.solid.poisson,
+                                      gravity_factor=an.dynamic_gravity_factor)
         self.mass_kind = "lumped" if an.integrator == "explicit" else an.mass
         passed = passed_elements(model.positions(u0), model.mesh.t)
         self.system.set_passed(passed)
         self.mass = discharge_mass(model, self.mass_kind, passed)
         self.kin = initial_kinematics(self.system, self.mass, u0, state0, t0, v0=v0,
                                       damping=an.damping)
+        if zero_acceleration:
+            self.kin = replace(self.kin, a=np.zeros_like(self.kin.a))
         self.energy = _EnergyAccount(self.system, self.kin, self.mass)
         self.offset = np.zeros(model.ndofs) if offset is None else offset
         self.u_start = u0.copy() if u_start is None else u_start
@@ -410,7 +417,8 @@ def _rezone(scene, phase: _Phase, kin: Kinematics, pattern):
     moved = rezone.transfer(scene, phase.model, kin.u, kin.v, kin.a, kin.state,
                             before.u_open, active, pattern, time=kin.t)
     model = moved.model
-    probe = DischargeSystem(model, phase.system.opening, scene.solid.young, scene.solid.poisson)
+    probe = DischargeSystem(model, phase.system.opening, scene.solid.young, scene.solid.poisson,
+                            gravity_factor=an.dynamic_gravity_factor)
     mass = discharge_mass(model, phase.mass_kind, np.zeros(model.mesh.t.shape[1], bool))
     beta = (1.0 - an.alpha) ** 2 / 4.0 if an.integrator == "hht" else 0.25
     u_eq, trial_eq, res0, res = rezone.equilibrate(
@@ -433,6 +441,32 @@ def _rezone(scene, phase: _Phase, kin: Kinematics, pattern):
     return new, {"record": record, "before": before, "after": new.snapshot(new.kin),
                  "mesh_before": (phase.model.positions(kin.u), phase.model.mesh.t),
                  "mesh_after": (model.x0.copy(), model.mesh.t.copy())}
+
+
+def opening_state(scene, model, u_static: np.ndarray, trial_static):
+    """The state the discharge starts from, (u0, trial state0), with the modelling hypotheses
+    of ``scene.analysis`` (defaults: the static state as it is):
+
+    - ``start = "undeformed_with_stress"``: u0 = 0, the static stresses kept as initial
+      stresses (the law's strain reset to zero and its plastic strain shifted by the same
+      amount, ε_p ← ε_p − ε, so that σ = C(ε − ε_p) is unchanged) and no stick history;
+    - ``friction_reset``: every stick point at its node's current slide (no elastic slip);
+    - ``dynamic_wall_friction`` ≥ 0: the wall's μ from the opening on (the wall object is
+      shared by the static model and every rezoned one).
+    """
+    an = scene.analysis
+    u0, state0 = u_static, trial_static
+    if an.start == "undeformed_with_stress":
+        mat = dict(trial_static["material"])
+        mat["plastic_strain"] = mat["plastic_strain"] - mat["strain"]
+        mat["strain"] = np.zeros_like(mat["strain"])
+        u0 = np.zeros_like(u_static)
+        state0 = model.reset_friction(u0, dict(trial_static, material=mat))
+    if an.friction_reset:
+        state0 = model.reset_friction(u0, state0)
+    if an.dynamic_wall_friction >= 0.0:
+        model.wall.friction = float(an.dynamic_wall_friction)
+    return u0, state0
 
 
 def discharge_pattern(scene, model, u_static: np.ndarray):
@@ -464,7 +498,9 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
     clock = time.perf_counter()
     if an.max_rezonings > 0 and pattern is None:
         pattern = discharge_pattern(scene, model, u_static)
-    phase = _Phase(scene, model, u_static, trial_static, 0.0)
+    u0, state0 = opening_state(scene, model, u_static, trial_static)
+    phase = _Phase(scene, model, u0, state0, 0.0,
+                   zero_acceleration=an.initial_acceleration == "zero")
     kin = phase.kin
     accounts = [phase.energy]
     snapshots = [Snapshot(0.0, u_static.copy(), kin.v.copy(), trial_static,
@@ -600,8 +636,12 @@ def discharge_datasets(scene, static_result, *, outdir=None, progress=None,
     clock = time.perf_counter()
     result = run_discharge(scene, model, static_result.u, static_result.history[-1].trial,
                            progress=progress, on_snapshot=on_snapshot)
+    baseline = None
+    if scene.analysis.overpressure_baseline == "elastic_static":
+        from fem.static import solve_static
+        baseline = solve_static(scene.with_overrides(['solid.model="elastic"']))
     ds = discharge_dataset(scene, model, result, run_time_s=time.perf_counter() - clock,
-                           static_stats=static_result.stats)
+                           static_stats=static_result.stats, baseline=baseline)
     complete = result.stop_reason == "end_time" or (
         result.stop_reason == "mesh_quality" and scene.analysis.stop_on_monitor)
     ds.attrs["complete"] = int(complete)

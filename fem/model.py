@@ -130,6 +130,16 @@ class GrainModel:
         return {"material": trial_state["material"],
                 "contact": {"anchor": trial_state["forces"].anchor}}
 
+    def reset_friction(self, u: np.ndarray, trial_state: dict) -> dict:
+        """``trial_state`` with every stick point at its pair's current slide: no elastic slip,
+        the friction traction to be rebuilt from zero (``analysis.friction_reset``)."""
+        from dataclasses import replace
+        anchor = self.wall.slides(self.slave_x0, u[self.slave_dofs], self.slave_s0)
+        out = dict(trial_state, contact={"anchor": anchor})
+        if "forces" in trial_state:
+            out["forces"] = replace(trial_state["forces"], anchor=anchor)
+        return out
+
     # --- kinematics ------------------------------------------------------------------------
     def kinematics(self, u: np.ndarray) -> fbar.Kinematics:
         return fbar.Kinematics(self.G, self.fbar_volume, u[self.element_dofs])
@@ -320,7 +330,8 @@ def wall_from_scene(scene, wall_element_size: float) -> RigidWall:
     modulus = p_wave_modulus(scene.solid.young, scene.solid.poisson)
     penalty = scene.fem.contact_penalty * modulus / wall_element_size
     return RigidWall(np.array(verts), parts, friction=scene.wall.friction, penalty=penalty,
-                     tangential_ratio=tangential_ratio(scene.solid.poisson))
+                     tangential_ratio=tangential_ratio(scene.solid.poisson),
+                     slip_length=scene.fem.stick_slip_length)
 
 
 def model_from_scene(scene, mesh: skfem.MeshQuad, law=None, initial_state=None,

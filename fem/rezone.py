@@ -122,7 +122,8 @@ def transfer_wall(old_model, old_x, old_trial, new_model) -> tuple[np.ndarray, n
     is scaled by the old ratio of reference to current area at its place. The stick points
     reproduce the old friction traction: T = −k_T (slide − anchor) with slide = 0 in the new
     reference, so anchor = τ / ε_T per pair, τ the old traction per reference area (0 where a
-    part is removed)."""
+    part is removed); with a stick slip length γ (k_T = μN/γ), anchor = γ τ / (μ p), p the old
+    normal traction."""
     from fem.model import tributary_areas
     wall = new_model.wall
     current = tributary_areas(old_x, old_model._wall_facets)[old_model.slave_nodes]
@@ -130,7 +131,12 @@ def transfer_wall(old_model, old_x, old_trial, new_model) -> tuple[np.ndarray, n
     area = new_model.slave_area * _along_old_wall(old_model, old_x, new_model, ratio)
     tau = old_trial["forces"].pair_tangential_force / old_model.slave_area[:, None]
     value = _along_old_wall(old_model, old_x, new_model, tau)
-    eps_t = wall.tangential_penalty * wall._segment_scale()
+    if wall.slip_length > 0:
+        p = _along_old_wall(old_model, old_x, new_model, old_trial["forces"].pair_normal_force
+                            / old_model.slave_area[:, None])
+        eps_t = wall.friction * p / wall.slip_length * (wall._segment_scale() > 0)
+    else:
+        eps_t = wall.tangential_penalty * wall._segment_scale()
     anchor = np.where(eps_t > 0, value / np.where(eps_t > 0, eps_t, 1.0), 0.0)
     return area, anchor
 

@@ -154,10 +154,11 @@ class ShellWall:
         return np.vstack([prefix, nodes])
 
     def contact_wall(self, *, friction: float, penalty: float,
-                     tangential_penalty: float | None = None) -> "ShellContactWall":
+                     tangential_penalty: float | None = None,
+                     slip_length: float = 0.0) -> "ShellContactWall":
         """The contact polyline on the undeformed shell (moved by :meth:`ShellCoupler.move`)."""
         wall = ShellContactWall(self.vertices(np.zeros_like(self.u)), self.parts,
-                                friction=friction, penalty=penalty)
+                                friction=friction, penalty=penalty, slip_length=slip_length)
         if tangential_penalty is not None:
             wall.tangential_penalty = tangential_penalty
         return wall
@@ -278,7 +279,7 @@ def coupled_model(scene, mesh):
     wall = ShellWall(scene)
     model = model_from_scene(scene, mesh, wall=lambda rigid: wall.contact_wall(
         friction=rigid.friction, penalty=rigid.penalty,
-        tangential_penalty=rigid.tangential_penalty))
+        tangential_penalty=rigid.tangential_penalty, slip_length=rigid.slip_length))
     return model, wall
 
 
