@@ -139,7 +139,7 @@ def cmd_sweep(args) -> int:
     from bench import archive_index, harness, sweep
     name, base, axes, only, out = _sweep_cases(args)
     cases = sweep.expand_axes(base, axes)
-    settings = dict(zip([c.name for c in cases], sweep.case_settings(axes)))
+    settings = dict(zip([c.name for c in cases], sweep.case_settings(axes, labels=True)))
     if args.workers is not None and args.workers < 1:
         raise SceneError(f"--workers {args.workers} must be at least 1")
     scheduler = args.scheduler or args.dask

@@ -298,6 +298,69 @@ class _Report:
                     cells.append(cell)
                 self.add(f"| {case} | " + " | ".join(cells) + " |")
 
+    def seed_hypotheses(self):
+        """"Reproducing the seed's overpressure": the verdict of every modelling hypothesis
+        (:mod:`bench.seed_diagnosis`) on each grain stiffness, the mechanism in forces, and
+        the C(y) and μ_mob(y) figures, from the FE discharge archives of one silo."""
+        from bench import seed_diagnosis as sd
+        from bench.figures.seed_hypotheses import fig_seed_hypotheses
+        runs = {n: ds for n, ds in self.data.items() if is_fe_discharge(ds)}
+        hyp = {n: sd.hypothesis(ds) for n, ds in runs.items()}
+        if not any(hyp.values()):
+            return
+        silo = case_key(runs[next(n for n, h in hyp.items() if h)], sd.CASE_SECTIONS)
+        cases = {}
+        for n, ds in runs.items():
+            key = (sd.label(hyp[n]), float(scene_of(ds).get("solid", {}).get("young", np.nan)))
+            if case_key(ds, sd.CASE_SECTIONS) == silo and key not in cases:
+                cases[key] = n
+        st = sd.load_statements()
+        self.add("", "## Reproducing the seed's overpressure", "",
+                 "Each modelling hypothesis of the discharge is a scene switch "
+                 "(`sweeps/seed_hypotheses.toml`; defaults = the model). Its verdicts are "
+                 "measured from the archives against what the seed says "
+                 f"(`bench/data/seed_overpressure.toml`: each statement's sentence, range and "
+                 "reading tolerance): ✓ reproduced, ✗ not, – the run does not reach that time. "
+                 "The heights are the stand-in silo's.", "",
+                 "| statement | t (s) | the seed | quantity measured | source |",
+                 "|---|---|---|---|---|")
+        for s in st.items:
+            self.add(f"| {s.feature} | {s.time:g} | {s.low:g}–{s.high:g} (± {s.tolerance:g}) | "
+                     f"{s.quantity} | {s.source} |")
+        self.add("", "| hypothesis | E (MPa) | " + " | ".join(s.id for s in st.items)
+                 + " | reproduced | archive |", "|---" * (len(st.items) + 4) + "|")
+        cases = dict(sorted(cases.items(), key=lambda kv: (sd.order(kv[0][0]), kv[0][1])))
+        for (lab, e), n in cases.items():
+            v = sd.verdicts(runs[n], st)
+            cells = [("–" if ok is None else ("✓ " if ok else "✗ ") + f"{val:.2f}")
+                     for val, ok in v.values()]
+            done = [ok for _, ok in v.values() if ok is not None]
+            self.add(f"| {lab} | {e / 1e6:g} | " + " | ".join(cells)
+                     + f" | {sum(done)} of {len(done)} | {self.cite(n)} |")
+        self.add("", "The mechanism: the grain's weight W is carried by the cylinder's friction "
+                 "F_c and the hopper's vertical support F_h (static: F_c + F_h = W); once the "
+                 "outlet opens, W − F_c − F_h accelerates the grain. Forces in kN, the mean "
+                 "vertical stress at the transition p_v in kPa, at 0 / 0.02 / 0.14 s.", "",
+                 "| hypothesis | E (MPa) | F_c | F_h | W − F_c − F_h | p_v transition |",
+                 "|---|---|---|---|---|---|")
+        for (lab, e), n in cases.items():
+            m, times = sd.mechanism(runs[n]), runs[n].time.values
+            at = [i for t in (0.0, 0.02, 0.14) for i in np.flatnonzero(np.abs(times - t) < 1e-6)]
+
+            def row(v, scale):
+                return " / ".join(_f(v[i], scale, ".1f") for i in at)
+            self.add(f"| {lab} | {e / 1e6:g} | {row(m['friction_cylinder_N'], 1e3)} | "
+                     f"{row(m['support_hopper_N'], 1e3)} | "
+                     f"{row(m['weight_N'] - m['support_N'], 1e3)} | "
+                     f"{row(m['p_v_transition_Pa'], 1e3)} |")
+        by_label = {k: runs[n] for k, n in cases.items()}
+        stand_in = stand_in_note(next(iter(by_label.values())))
+        for var, name in (("overpressure", "C"), ("mu_mob", "friction")):
+            path = self.out / f"{FIGURE_PREFIX}seed_hypotheses_{name}.png"
+            self.figure(fig_seed_hypotheses(by_label, st, (0.02, 0.14), var, path, stand_in),
+                        f"{'C' if name == 'C' else 'μ_mob'}(y) of each hypothesis at 0.02 and "
+                        "0.14 s, one column per grain stiffness; shaded: the seed's ranges")
+
     def provenance(self):
         self.add("", "## Provenance of every number", "",
                  "| ref | archive | scene | scene sha256 | git commit | code sha256 | written by |",
@@ -353,6 +416,7 @@ def write_report(dirs, out: str | Path | None = None, *, heights=None,
     rep.walls()
     rep.fe_dem()
     rep.janssen()
+    rep.seed_hypotheses()
     rep.sweeps(dirs)
     rep.run_figures(dirs)
     rep.provenance()

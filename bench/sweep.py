@@ -87,9 +87,12 @@ def expand(scene: Scene, vary: list[str]) -> list[Scene]:
     return expand_axes(scene, axes_from_vary(vary))
 
 
-def case_settings(axes: list[Axis]) -> list[dict]:
-    """{section.key: value} set by the axes for each case, in the order of ``expand_axes``."""
-    return [{k: v for a, i in zip(axes, combo) for k, v in a.levels[i]}
+def case_settings(axes: list[Axis], labels: bool = False) -> list[dict]:
+    """{section.key: value} set by the axes for each case, in the order of ``expand_axes``;
+    with ``labels``, also {axis name: level label} of every labelled linked axis."""
+    return [{**{k: v for a, i in zip(axes, combo) for k, v in a.levels[i]},
+             **({a.name: a.labels[i] for a, i in zip(axes, combo) if a.labels} if labels
+                else {})}
             for combo in _combos(axes)]
 
 

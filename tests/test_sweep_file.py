@@ -42,6 +42,9 @@ def test_a_sweep_file_expands_to_the_product_with_linked_levels(tmp_path, root):
     settings = sweep.case_settings(list(spec.axes))
     assert settings[0] == {"silo.hopper_half_angle": 30.0, "solid.young": 2e5,
                            "wall.young": 2e11, "mesh.n_radial": 6, "mesh.n_cylinder": 25}
+    labelled = sweep.case_settings(list(spec.axes), labels=True)
+    assert labelled[0] == {**settings[0], "mesh": "coarse"}
+    assert labelled[-1]["mesh"] == "fine"
 
 
 @pytest.mark.parametrize("edit, words", [
