@@ -81,3 +81,18 @@ def test_speed_table_puts_labels_side_by_side():
     assert "| before (s) | after (s) |" in text
     assert "| static reference (DP, 840 quads) | 2.00 | 1.00 | 1 |" in text
     json.dumps(res)
+
+
+def test_fixed_schedule_times_and_a_run_against_itself(root):
+    """The schedule lies strictly inside (0, end); a discharge compared with itself has zero
+    error in C and in p_n at every output time."""
+    from bench import schema
+    from bench.benchmarks import fem_fixed_schedule as fixed
+    assert fixed.schedule(0.01, 0.05) == [0.01, 0.02, 0.03, 0.04]
+    assert fixed.schedule(0.03, 0.1) == [0.03, 0.06, 0.09]
+    ds = schema.read(root / "results" / "reference_discharge" / "fem_discharge.nc")
+    err = fixed.errors(ds, ds)
+    assert sorted(err) == [float(t) for t in ds.time.values[1:]]
+    assert all(ec == 0.0 and ep == 0.0 for ec, ep in err.values())
+    shifted = ds.assign(overpressure=ds.overpressure + 0.03)
+    assert all(ec == pytest.approx(0.03) for ec, _ in fixed.errors(shifted, ds).values())
