@@ -338,8 +338,10 @@ def _contact_stiffness(model) -> np.ndarray:
 
 def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: float,
                 stats: dict):
-    """The step generator the scene asks for, from ``start`` (HHT-α from step ``dt``, or
-    central differences with the critical step of the current mesh and contact springs)."""
+    """The step generator the scene asks for, from ``start``: HHT-α with the scene's step as its
+    nominal one (``dt``, the last step taken, only when adaptive: a restart after a cut-back or
+    a step clipped to an output time must not lower the nominal step for the rest of the run),
+    or central differences with the critical step of the current mesh and contact springs."""
     an, fem, model = scene.analysis, scene.fem, system.model
     outputs = sorted(set(float(t) for t in (*an.output_times, *an.rezone_times)))
     if an.integrator == "explicit":
@@ -355,7 +357,8 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
                                         critical_step=critical, safety=EXPLICIT_SAFETY,
                                         damping=an.damping, stop_times=outputs,
                                         check_every=STABLE_STEP_EVERY)
-    control = StepControl(dt=dt, adaptive=an.adaptive, error_tolerance=an.error_tolerance,
+    control = StepControl(dt=dt if an.adaptive else an.dt, adaptive=an.adaptive,
+                          error_tolerance=an.error_tolerance,
                           tolerance=fem.tolerance, max_iterations=fem.max_iterations,
                           max_cutbacks=fem.max_cutbacks,
                           dt_min=0.0 if an.adaptive else an.dt / 2 ** fem.max_cutbacks)

@@ -175,3 +175,20 @@ def test_elastic_baseline_divides_by_an_elastic_static_solve(static):
     cyl = (ds.part.values == "cylinder") & ok
     expected = np.interp(ds.s.values[cyl], el.s.values, el.p_n.isel(time=0).values)
     np.testing.assert_allclose(ds.p_n_static.values[cyl], expected, rtol=0.02)
+
+
+def test_a_restart_keeps_the_scenes_step(static):
+    """After a cut-back or a step clipped to an output time, the integrator restarted on a new
+    phase (a rezoning, a change of the passed set) goes on with the scene's step, not the last
+    one taken (a 0.01 s rezoning schedule had ratcheted Δt from 1e-3 down to 1e-5 s)."""
+    from fem.dynamic import _integrator
+    sc = coarse_scene()
+    phase = _Phase(sc, fresh(sc), static.u, static.history[-1].trial, 0.0)
+    gen = _integrator(sc, phase.system, phase.kin, phase.mass, sc.analysis.dt / 16, {})
+    _, info = next(gen)
+    assert info.dt == pytest.approx(sc.analysis.dt)
+    adaptive = coarse_scene("analysis.adaptive=true")
+    phase = _Phase(adaptive, fresh(adaptive), static.u, static.history[-1].trial, 0.0)
+    _, info = next(_integrator(adaptive, phase.system, phase.kin, phase.mass,
+                               adaptive.analysis.dt / 16, {}))
+    assert info.dt <= adaptive.analysis.dt / 8
