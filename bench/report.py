@@ -344,8 +344,8 @@ class _Report:
                  "| hypothesis | E (MPa) | F_c | F_h | W − F_c − F_h | p_v transition |",
                  "|---|---|---|---|---|---|")
         for (lab, e), n in cases.items():
-            m, times = sd.mechanism(runs[n]), runs[n].time.values
-            at = [i for t in (0.0, 0.02, 0.14) for i in np.flatnonzero(np.abs(times - t) < 1e-6)]
+            m = sd.mechanism(runs[n])
+            at = [i for t in (0.0, 0.02, 0.14) if (i := sd.time_index(runs[n], t)) is not None]
 
             def row(v, scale):
                 return " / ".join(_f(v[i], scale, ".1f") for i in at)

@@ -108,7 +108,8 @@ def hypothesis(ds) -> dict:
     return out
 
 
-def _time_index(ds, t: float) -> int | None:
+def time_index(ds, t: float) -> int | None:
+    """Index of output time ``t`` in ``ds.time`` (None: not an output time of ``ds``)."""
     times = np.asarray(ds.time.values, float)
     hit = np.flatnonzero(np.abs(times - t) <= TIME_MATCH)
     return int(hit[0]) if hit.size else None
@@ -147,7 +148,7 @@ def measure(ds, statements: Statements | None = None) -> dict[str, float]:
     below, above = b["cylinder"] & (y <= st.upper_height_m), b["cylinder"] & (y > st.upper_height_m)
 
     def c_at(t):
-        i = _time_index(ds, t)
+        i = time_index(ds, t)
         return (None, None) if i is None else (i, np.asarray(ds.overpressure.isel(time=i).values,
                                                               float))
 

@@ -24,6 +24,7 @@ State is explicit: ``{"material": law state, "contact": {"anchor": stick points}
 from __future__ import annotations
 
 import inspect
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
@@ -133,7 +134,6 @@ class GrainModel:
     def reset_friction(self, u: np.ndarray, trial_state: dict) -> dict:
         """``trial_state`` with every stick point at its pair's current slide: no elastic slip,
         the friction traction to be rebuilt from zero (``analysis.friction_reset``)."""
-        from dataclasses import replace
         anchor = self.wall.slides(self.slave_x0, u[self.slave_dofs], self.slave_s0)
         out = dict(trial_state, contact={"anchor": anchor})
         if "forces" in trial_state:

@@ -32,7 +32,7 @@ import xarray as xr
 
 from bench import scene as scenes
 from bench.benchmarks._common import RESULTS, archive, end_time_overrides
-from bench.benchmarks.accuracy import relative_l2
+from bench.benchmarks.accuracy import _on_reference, relative_l2
 from bench.benchmarks.fem_discharge import SCENE, run_once
 from bench.schema import write_text_atomic
 
@@ -58,10 +58,10 @@ def errors(ds: xr.Dataset, ref: xr.Dataset) -> dict[float, tuple[float, float]]:
         if t <= 0 or not match.size:
             continue
         i = int(match[0])
-        c = np.interp(s, ds.s.values, ds.overpressure.values[i])
+        c = _on_reference(ds, ref, ds.overpressure.values[i])
         cr = ref.overpressure.values[j]
         ok = above & np.isfinite(c) & np.isfinite(cr)
-        p = np.interp(s, ds.s.values, ds.p_n.values[i])
+        p = _on_reference(ds, ref, ds.p_n.values[i])
         out[float(t)] = (float(np.max(np.abs(c - cr)[ok])) if ok.any() else np.nan,
                          relative_l2(p, ref.p_n.values[j], s, np.ones_like(s, bool)))
     return out

@@ -13,17 +13,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench.figures._common import _save, _transition_line  # noqa: E402
+from bench.seed_diagnosis import time_index  # noqa: E402
 
 DPI = 80
 Y_LABEL = "height above the outlet plane $y$ (m)"
 
 
 def _profile(ax, ds, var: str, t: float, label: str, **style):
-    times = np.asarray(ds.time.values, float)
-    hit = np.flatnonzero(np.abs(times - t) <= 1e-6)
-    if not hit.size:
+    i = time_index(ds, t)
+    if i is None:
         return
-    v = np.asarray(ds[var].isel(time=hit[0]).values, float)
+    v = np.asarray(ds[var].isel(time=i).values, float)
     part = np.asarray(ds.part.values).astype(str)
     y = np.asarray(ds.y.values, float)
     for k, p in enumerate(("hopper", "cylinder")):
