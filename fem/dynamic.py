@@ -402,7 +402,8 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
         def critical(kin):
             return critical_time_step(model.positions(kin.u), system.active_cells, wave_speed,
                                       node_mass=mass, node_stiffness=k_contact)
-        stats.setdefault("dt_critical_initial", critical(start))
+        if "dt_critical_initial" not in stats:
+            stats["dt_critical_initial"] = critical(start)
         return central_difference_steps(system, mass, start, an.end_time, dt=an.dt,
                                         critical_step=critical, safety=EXPLICIT_SAFETY,
                                         damping=an.damping, stop_times=outputs,

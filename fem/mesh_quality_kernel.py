@@ -1,7 +1,8 @@
 """The numba form of :mod:`fem.mesh_quality` (imported only when it is used).
 
 One loop over the elements gives each element's Jacobian ratio and smallest corner angle,
-the two numbers the discharge's mesh monitor and its inversion check read every step; the
+the two numbers the discharge's mesh monitor and its inversion check read every step (the
+angle by one atan2 per element, at the corner whose cotangent dot/cross is largest); the
 vectorised functions of :mod:`fem.mesh_quality` are the reference (``tests/test_kernels.py``
 compares the two on random and degenerate quads).
 """
@@ -32,8 +33,9 @@ def quality(x, t, ratio, smallest_angle):
             if cx[j] - cx[i] == 0.0 and cy[j] - cy[i] == 0.0:
                 collapsed += 1
         cross_min = np.inf
-        ang_min = np.inf
-        ang_max = -np.inf
+        reflex = False       # a corner at 180° or more: the element's angle is 0
+        flat = False         # a corner at 0° (cross 0, edges the same way)
+        best, best_dot, best_cross = -1, 0.0, 1.0
         for i in range(4):
             n, p, o = _NEXT[i], _PREV[i], _OPPOSITE[i]
             e1x, e1y = cx[n] - cx[i], cy[n] - cy[i]
@@ -43,10 +45,17 @@ def quality(x, t, ratio, smallest_angle):
             if e2x == 0.0 and e2y == 0.0:
                 e2x, e2y = cx[o] - cx[i], cy[o] - cy[i]
             cross = e1x * e2y - e1y * e2x
+            dot = e1x * e2x + e1y * e2y
             cross_min = min(cross_min, cross)
-            ang = math.degrees(math.atan2(cross, e1x * e2x + e1y * e2y)) % 360.0
-            ang_min = min(ang_min, ang)
-            ang_max = max(ang_max, ang)
+            if cross < 0.0 or (cross == 0.0 and dot < 0.0):
+                reflex = True
+            elif cross == 0.0:
+                flat = True
+            elif best < 0 or dot * best_cross > best_dot * cross:   # larger cot: smaller angle
+                best, best_dot, best_cross = i, dot, cross
         scale = 2.0 * area if collapsed == 1 else area
         ratio[el] = cross_min / scale if area > 0 and collapsed <= 1 else -np.inf
-        smallest_angle[el] = 0.0 if ang_max >= 180.0 else ang_min
+        if reflex or flat:
+            smallest_angle[el] = 0.0
+        else:       # one atan2, at the corner of largest cot (the angles lie in (0°, 180°))
+            smallest_angle[el] = math.degrees(math.atan2(best_cross, best_dot))

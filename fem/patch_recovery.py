@@ -18,10 +18,9 @@ import numpy as np
 
 def node_element_pairs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique (node, element) incidences of a quad mesh (a degenerate quad's node counted once)."""
-    nodes = t.ravel()
-    elems = np.tile(np.arange(t.shape[1]), t.shape[0])
-    pairs = np.unique(np.stack([nodes, elems]), axis=1)
-    return pairs[0], pairs[1]
+    nel = t.shape[1]
+    key = np.unique(t.astype(np.int64).ravel() * nel + np.tile(np.arange(nel), t.shape[0]))
+    return key // nel, key % nel
 
 
 def recover(x: np.ndarray, t: np.ndarray, x_qp: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -345,7 +345,8 @@ which no stress can change, is left in the residual (3e-7 of the weight on the t
 def project_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndarray, *,
                         young: float, poisson: float, damping: float = 0.0,
                         iterations: int = PROJECTION_ITERATIONS,
-                        tolerance: float = PROJECTION_TOLERANCE):
+                        tolerance: float = PROJECTION_TOLERANCE,
+                        matrix: IterationMatrix | None = None):
     """The transferred stress corrected onto discrete equilibrium on the new mesh, nodes fixed:
     (state, residual before, residual after), residuals relative to the weight.
 
@@ -363,7 +364,8 @@ def project_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndar
     moves, so the outlet nodes stay where the transfer put them, and the plastic strain of the
     fictitious increment is not counted in ε̄_p. The result is rebased at u = 0 as the transfer
     does (plastic strain −C⁻¹:T); ``PROJECTION_REGULARISATION`` takes the free vertical
-    translation and the apex points."""
+    translation and the apex points; ``matrix`` assembles the iteration matrices (one shared
+    with :func:`equilibrate` builds the sum's pattern once)."""
     from fem.elastic import hooke_tensor
     model = system.model
     free = model.free_dofs
@@ -375,7 +377,7 @@ def project_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndar
     j_ref = 1.0 if model.reference_jacobian is None else model.reference_jacobian
     weight = model.weight / j_ref
     m_diagonal = float(mass_matrix(mass).diagonal()[free].mean())
-    matrix = IterationMatrix()
+    matrix = IterationMatrix() if matrix is None else matrix
     base = state["material"]
 
     def internal(stress):
@@ -447,10 +449,12 @@ def restore_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndar
     """:func:`project_equilibrium`, then ``iterations`` Newton iterations of
     :func:`equilibrate` from its state: (u, trial state, residual as transferred, after the
     projection, after the iterations)."""
+    matrix = IterationMatrix()
     projected, res0, res_projected = project_equilibrium(
-        system, mass, state, t, a, v, young=young, poisson=poisson, damping=damping)
+        system, mass, state, t, a, v, young=young, poisson=poisson, damping=damping,
+        matrix=matrix)
     u, trial, _, res = equilibrate(system, mass, projected, t, a, v, iterations=iterations,
-                                   dt=dt, beta=beta, damping=damping)
+                                   dt=dt, beta=beta, damping=damping, matrix=matrix)
     return u, trial, res0, res_projected, res
 
 
@@ -462,17 +466,19 @@ the projection's 0.022 of the weight, 0.0083 with the halvings)."""
 
 
 def equilibrate(system, mass, state, t: float, a: np.ndarray, v: np.ndarray, *,
-                iterations: int, dt: float, beta: float, damping: float = 0.0):
+                iterations: int, dt: float, beta: float, damping: float = 0.0,
+                matrix: IterationMatrix | None = None):
     """``iterations`` Newton iterations on R(u) + M a + c M v = 0 from u = 0 (module
     docstring), a step that does not lower the residual halved up to ``EQUILIBRIUM_HALVINGS``
     times (the iterations stop where none does); returns u, the trial state at u, and the
-    residual norms (relative to the weight) before and after."""
+    residual norms (relative to the weight) before and after. ``matrix`` as in
+    :func:`project_equilibrium`."""
     model = system.model
     free = model.free_dofs
     mv = apply_mass(mass, a)
     cv = damping * apply_mass(mass, v)
     ref = max(float(np.linalg.norm(model.f_gravity[free])), 1e-300)
-    matrix = IterationMatrix()
+    matrix = IterationMatrix() if matrix is None else matrix
     u = np.zeros(model.ndofs)
     r, k, trial = system.residual_and_tangent(u, t, state)
     res0 = float(np.linalg.norm((r + mv + cv)[free])) / ref

@@ -26,6 +26,8 @@ Local coordinates ξ ∈ [−1, 1]², corners (−1,−1), (1,−1), (1,1), (−
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import skfem
 from scipy.spatial import cKDTree
@@ -90,7 +92,7 @@ def locate(x: np.ndarray, t: np.ndarray, pts: np.ndarray):
     """Old element (n,), local coordinates (2, n) and a containment flag (n,) of each point."""
     centre = x[:, t].mean(axis=1)
     k = min(CANDIDATES, t.shape[1])
-    _, cand = cKDTree(centre.T).query(pts.T, k=k)
+    _, cand = cKDTree(centre.T).query(pts.T, k=k, workers=-1)
     cand = cand.reshape(pts.shape[1], k)
     xi = _candidate_coordinates(x, t, pts, cand)                   # (2, n, k)
     excess = np.abs(xi).max(axis=0)                                # (n, k)
@@ -108,17 +110,27 @@ def interpolate(t: np.ndarray, elem: np.ndarray, xi: np.ndarray, nodal: np.ndarr
     return np.einsum("kan,an->kn", nodal[:, t[:, elem]], n)
 
 
+@lru_cache(maxsize=None)
+def _reference_shape_values() -> np.ndarray:
+    """Bilinear shape functions (4, nqp) at the 2×2 Gauss points of the model's basis
+    (:class:`fem.model.GrainModel`, scikit-fem, intorder 2), in its order."""
+    element = skfem.ElementQuad1()
+    xi, _ = skfem.quadrature.get_quadrature(element.refdom, 2)
+    return np.stack([element.lbasis(xi, i)[0] for i in range(4)])
+
+
 def quadrature_points(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Positions (2, nel, nqp) of the 2×2 Gauss points of the quads (x, t), in the order of the
-    model's basis (:class:`fem.model.GrainModel`, scikit-fem, intorder 2)."""
-    basis = skfem.Basis(skfem.MeshQuad(x, t), skfem.ElementQuad1(), intorder=2)
-    return np.asarray(basis.global_coordinates())
+    model's basis: the bilinear map of the reference points (scikit-fem's
+    ``global_coordinates``, without building a basis)."""
+    return np.einsum("kae,aq->keq", x[:, t], _reference_shape_values())
 
 
 def shape_values(x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Bilinear shape functions (4, nel, nqp) at the model's quadrature points."""
-    basis = skfem.Basis(skfem.MeshQuad(x, t), skfem.ElementQuad1(), intorder=2)
-    return np.stack([np.asarray(phi) for (phi,) in basis.basis])
+    """Bilinear shape functions (4, nel, nqp) at the model's quadrature points (the same on
+    every element; a read-only broadcast)."""
+    phi = _reference_shape_values()
+    return np.broadcast_to(phi[:, None, :], (4, t.shape[1], phi.shape[1]))
 
 
 def unchanged_elements(x_old, t_old, x_new, t_new) -> np.ndarray:
