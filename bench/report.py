@@ -326,7 +326,7 @@ class _Report:
                  "Each modelling hypothesis of the discharge is a scene switch "
                  "(`sweeps/seed_hypotheses.toml`; defaults = the model). Its verdicts are "
                  "measured from the archives against what the seed says "
-                 f"(`bench/data/seed_overpressure.toml`: each statement's sentence, range and "
+                 "(`bench/data/seed_overpressure.toml`: each statement's sentence, range and "
                  "reading tolerance): ✓ reproduced, ✗ not, – the run does not reach that time. "
                  "The heights are the stand-in silo's.", "",
                  "| statement | t (s) | the seed | quantity measured | source |",

@@ -15,7 +15,6 @@ import pytest
 
 from bench import scene as sc
 from bench import schema
-from bench.schema import SourceError
 from fem import post
 from fem.static import solve_static
 

@@ -11,7 +11,6 @@ anywhere (measured 1.0 %, at s = 0.12 m)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from bench import scene
 from fem import run as fem_run
