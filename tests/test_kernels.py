@@ -113,9 +113,11 @@ def test_a_law_the_kernel_does_not_know_runs_the_numpy_path():
 
 
 def test_compiled_mesh_quality_equals_the_numpy_functions():
-    """Reference: fem.mesh_quality.jacobian_ratio and min_angle (exact: the same operations),
-    on random convex, tapered, non-convex and inverted quads and on degenerate ones (a
-    collapsed edge: a triangle; two collapsed edges: refused with −inf)."""
+    """Reference: fem.mesh_quality.jacobian_ratio (exact: the same operations) and min_angle
+    (to round-off: the kernel takes one atan2, at the corner of largest cotangent), on random
+    convex, tapered, non-convex and inverted quads, on degenerate ones (a collapsed edge: a
+    triangle; two collapsed edges: refused with −inf) and on a corner of exactly 180° (a
+    straight side: angle 0) beside a rectangle (90°)."""
     from fem import mesh_quality as mq
     rng = np.random.default_rng(5)
     n = 400
@@ -123,6 +125,8 @@ def test_compiled_mesh_quality_equals_the_numpy_functions():
     corners = square[:, :, None] + rng.normal(scale=0.35, size=(2, 4, n))
     corners[:, 1, :20] = corners[:, 0, :20]                     # triangles
     corners[:, 2, 20:25] = corners[:, 1, 20:25] = corners[:, 0, 20:25]   # two edges collapsed
+    corners[:, :, 25] = [[0.0, 1.0, 2.0, 0.0], [0.0, 0.0, 0.0, 1.0]]    # corner 1 at 180°
+    corners[:, :, 26] = [[0.0, 2.0, 2.0, 0.0], [0.0, 0.0, 1.0, 1.0]]    # a rectangle
     x = corners.transpose(0, 2, 1).reshape(2, -1)                # node 4e + i: corner i of e
     t = np.arange(4 * n).reshape(4, n, order="F")
     ratio, angle = mq.element_quality(x, t)
@@ -133,6 +137,7 @@ def test_compiled_mesh_quality_equals_the_numpy_functions():
     assert positive.any()
     np.testing.assert_allclose(ratio[:20][positive], 1.0, rtol=1e-12)
     assert np.all(np.isinf(ratio[20:25])) and (ratio[25:] <= 0).sum() > 10
+    assert angle[25] == 0.0 and angle[26] == pytest.approx(90.0, abs=1e-12)
 
 
 @pytest.mark.parametrize("slip_length", [0.0, 2e-4])
