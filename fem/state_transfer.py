@@ -116,7 +116,9 @@ def _reference_shape_values() -> np.ndarray:
     (:class:`fem.model.GrainModel`, scikit-fem, intorder 2), in its order."""
     element = skfem.ElementQuad1()
     xi, _ = skfem.quadrature.get_quadrature(element.refdom, 2)
-    return np.stack([element.lbasis(xi, i)[0] for i in range(4)])
+    phi = np.stack([element.lbasis(xi, i)[0] for i in range(4)])
+    phi.flags.writeable = False      # shared by every caller
+    return phi
 
 
 def quadrature_points(x: np.ndarray, t: np.ndarray) -> np.ndarray:
