@@ -53,6 +53,12 @@ def backend() -> str:
     return "numba" if requested() == "numba" and _compiled() is not None else "numpy"
 
 
+def threads() -> int:
+    """Threads of the compiled loops: numba's (``NUMBA_NUM_THREADS``, one in a sweep's worker
+    processes), 1 on the numpy backend."""
+    return _compiled().numba.get_num_threads() if backend() == "numba" else 1
+
+
 def law_parameters(law, strain_measure: str):
     """The kernel's parameter vector for ``law`` (a partial of :func:`drucker_prager` or
     :func:`linear_elastic` from :mod:`fem.materials`), or None when the kernel does not cover
@@ -112,7 +118,7 @@ def internal(layout, u_e, weight, volume, reference_jacobian, state, params, tan
     stress, Fbar, strain, plastic = (np.zeros((3, 3, nel, nqp)) for _ in range(4))
     jac, eqps, mode = np.empty((nel, nqp)), np.empty((nel, nqp)), np.empty((nel, nqp), np.int8)
     with PARALLEL:
-        compiled.element_loop(compiled.numba.get_num_threads(), layout,
+        compiled.element_loop(threads(), layout,
                               np.ascontiguousarray(u_e.T), np.ascontiguousarray(weight, float),
                               vol, jref, state["plastic_strain"],
                               np.ascontiguousarray(state["eqps"], float), params, fbar, tangent,

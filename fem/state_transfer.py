@@ -90,9 +90,10 @@ def _candidate_coordinates(x, t, pts, cand) -> np.ndarray:
 
 def locate(x: np.ndarray, t: np.ndarray, pts: np.ndarray):
     """Old element (n,), local coordinates (2, n) and a containment flag (n,) of each point."""
+    from fem import kernels
     centre = x[:, t].mean(axis=1)
     k = min(CANDIDATES, t.shape[1])
-    _, cand = cKDTree(centre.T).query(pts.T, k=k, workers=-1)
+    _, cand = cKDTree(centre.T).query(pts.T, k=k, workers=kernels.threads())
     cand = cand.reshape(pts.shape[1], k)
     xi = _candidate_coordinates(x, t, pts, cand)                   # (2, n, k)
     excess = np.abs(xi).max(axis=0)                                # (n, k)
