@@ -59,6 +59,8 @@ from fem.time_integration import (IntegrationError, IterationMatrix, Kinematics,
 PASSED_CLEARANCE = 0.0   # m below the outlet plane that an element must have fully passed
 EXPLICIT_SAFETY = 0.8    # fraction of the critical step used by central differences
 STABLE_STEP_EVERY = 10   # explicit: re-evaluate the critical step every this many steps
+REUSE_ARRAYS = True      # explicit: the step's arrays reused (central_difference_steps'
+#   reuse_arrays; no array of the mesh's size made in a step), or made anew as a reference
 EXPLICIT_CONTACT = "implicit"   # central differences: the wall's penalty springs integrated
 #   implicitly (fem/implicit_contact.py; the step is the grain's alone), or "explicit" like the
 #   grain (the step bounded by the springs, 2.4e-4 s against 5.5e-4 s on the reference discharge)
@@ -97,9 +99,25 @@ class DischargeSystem:
         self._active_gradients = model.G
         self.passed = np.zeros(model.mesh.t.shape[1], bool)
         self._active_cells = model.mesh.t
-        self._quality = None     # (u, element_quality at u) of the last evaluation
+        # arrays of the system's own, so that an explicit step makes none of the mesh's size
+        self._turns, self._turn = None, 0   # residual_reusing's two sets of output arrays
+        self._positions, self._positions_of = np.empty_like(model.x0), None
+        cells = model.mesh.t
+        self._passed_scratch = (np.empty(model.x0.shape[1], bool), np.empty(cells.shape, bool),
+                                np.empty(cells.shape[1], bool))
+        self._volume_weight = None   # ((weight, J_ref), dV0 / J_ref) of the last call
+        self._active_arrays()
         if gravity_factor != 1.0:
             self.set_passed(self.passed)
+
+    def _active_arrays(self) -> None:
+        """The passed elements' indices and the arrays of the mesh monitor, one value per
+        active element; no element quality kept."""
+        self._passed_index = np.flatnonzero(self.passed)
+        n_active = self._active_cells.shape[1]
+        self._quality_out = (np.empty(n_active), np.empty(n_active))
+        self.quality_scratch = (np.empty(n_active), np.empty(n_active))   # quality_verdict's
+        self._quality = None     # (u, element_quality at u) of the last evaluation
 
     def set_passed(self, passed: np.ndarray) -> None:
         """Mark ``passed`` elements: no internal force or stiffness, and their weight only on
@@ -112,7 +130,17 @@ class DischargeSystem:
         model.f_gravity = np.bincount(model.element_dofs.ravel(), fe.ravel(), model.ndofs)
         self._active_gradients = self._gradients * (~passed)[:, None]
         self._active_cells = np.ascontiguousarray(model.mesh.t[:, ~passed])
-        self._quality = None
+        self._active_arrays()
+
+    def newly_passed(self, u) -> np.ndarray | None:
+        """The passed set with the elements that have passed the outlet at ``u``
+        (:func:`passed_elements`) if it grows, else None; in the system's own arrays."""
+        below, corners, out = self._passed_scratch
+        np.less(self.positions(u)[1], -PASSED_CLEARANCE, out=below)
+        np.logical_and.reduce(np.take(below, self.model.mesh.t, out=corners, mode="clip"),
+                              axis=0, out=out)
+        np.logical_or(out, self.passed, out=out)
+        return out.copy() if np.count_nonzero(out) > np.count_nonzero(self.passed) else None
 
     @property
     def active_cells(self) -> np.ndarray:
@@ -122,29 +150,44 @@ class DischargeSystem:
         """:func:`fem.mesh_quality.element_quality` of the active elements at ``u``, kept from
         the last evaluation when ``u`` is the array it was made at (an accepted step's)."""
         if self._quality is None or self._quality[0] is not u:
-            self._quality = (u, element_quality(self.model.positions(u), self._active_cells))
+            self._quality = (u, element_quality(self.positions(u), self._active_cells,
+                                                self._quality_out))
         return self._quality[1]
 
-    def _evaluate(self, u, t, trial_prev, tangent):
+    def positions(self, u) -> np.ndarray:
+        """Current nodal coordinates (2, nnodes) at ``u``, in an array of the system's that a
+        call with another ``u`` overwrites (kept while ``u`` is the array it was made at)."""
+        if self._positions_of is not u:
+            model = self.model
+            np.add(np.take(u, model.basis.nodal_dofs, out=self._positions, mode="clip"),
+                   model.x0, out=self._positions)
+            self._positions_of = u
+        return self._positions
+
+    def _evaluate(self, u, t, trial_prev, tangent, out=None):
         """R, K and the trial state at u, or :class:`StepFailure` if an active element inverts
-        (corner Jacobians or det F at a quadrature point) or a force is not finite."""
+        (corner Jacobians or det F at a quadrature point) or a force is not finite; ``out`` as
+        in :meth:`fem.model.GrainModel.residual_and_tangent`."""
         model = self.model
-        if np.any(self.element_quality(u)[0] <= 0.0):
+        ratio = self.element_quality(u)[0]
+        if ratio.size and ratio.min() <= 0.0:
             raise StepFailure(f"an element inverts at t = {t:.6g} s")
         model.wall.set_part_scale("outlet", self.opening(t))
         committed = model.commit(trial_prev)
         model.G = self._active_gradients   # passed elements: F = I (module docstring)
         try:
-            r, k, trial = model.residual_and_tangent(u, committed, 1.0, tangent=tangent)
+            r, k, trial = model.residual_and_tangent(u, committed, 1.0, tangent=tangent,
+                                                     out=out)
         finally:
             model.G = self._gradients
         if trial["min_jacobian"] <= 0.0:
             raise StepFailure(f"an element inverts at a quadrature point at t = {t:.6g} s "
                               f"(det F = {trial['min_jacobian']:.3g})")
-        if not np.all(np.isfinite(r)):   # (the integrators check the tangent themselves)
-            raise StepFailure(f"non-finite forces at t = {t:.6g} s")
-        if np.any(self.passed):
-            trial["material"] = _frozen(trial["material"], committed["material"], self.passed)
+        if not math.isfinite(float(np.add.reduce(r))):   # a NaN or ±inf reaches the sum (the
+            raise StepFailure(f"non-finite forces at t = {t:.6g} s")  # tangent: integrators)
+        if self._passed_index.size:
+            trial["material"] = _frozen(trial["material"], committed["material"],
+                                        self._passed_index, self.passed.size)
         return r, k, trial
 
     def residual_and_tangent(self, u, t, state):
@@ -154,10 +197,23 @@ class DischargeSystem:
         r, _, trial = self._evaluate(u, t, state, False)
         return r, trial
 
+    def residual_reusing(self, u, t, state):
+        """:meth:`residual` into two sets of the system's own arrays used in turn
+        (:class:`fem.time_integration.DynamicSystem`): central differences keep the accepted
+        state and the one before it, never an older one, so an explicit step allocates no
+        array of the mesh's size."""
+        if self._turns is None:
+            self._turns = [self.model.output_buffers() for _ in range(2)]
+        self._turn ^= 1
+        self._quality = self._positions_of = None   # u: an array evaluated before, rewritten
+        r, _, trial = self._evaluate(u, t, state, False, self._turns[self._turn])
+        return r, trial
+
     # --- quantities for the energy balance and the output ----------------------------------
-    def contact_force(self, trial) -> np.ndarray:
-        """Contact force on the grain as a dof vector."""
-        f = np.zeros(self.model.ndofs)
+    def contact_force(self, trial, out: np.ndarray | None = None) -> np.ndarray:
+        """Contact force on the grain as a dof vector (into ``out`` if given)."""
+        f = np.empty(self.model.ndofs) if out is None else out
+        f[...] = 0.0
         f[self.model.slave_dofs] = trial["forces"].force     # each slave dof once
         return f
 
@@ -180,26 +236,34 @@ class DischargeSystem:
             return float(compiled.stored(*_flat(stress, elastic, weight)))
         return float(np.sum(0.5 * np.einsum("ijeq,ijeq->eq", stress, elastic) * weight))
 
-    def conjugate_state(self, trial):
+    def conjugate_state(self, trial, out: tuple | None = None):
         """(σ, ε − ε_p, ε_p) at the quadrature points: the law's stress and elastic and plastic
-        strains in its own measure (ε_p = 0 for a law without plastic strain)."""
+        strains in its own measure (ε_p = 0 for a law without plastic strain); σ and ε − ε_p
+        into ``out`` (two arrays like the strain) if given, on the compiled path."""
         mat = trial["material"]
-        plastic = np.asarray(mat.get("plastic_strain", np.zeros_like(mat["strain"])))
+        plastic = np.asarray(mat["plastic_strain"]) if "plastic_strain" in mat else \
+            np.zeros_like(mat["strain"])
         compiled = _energy_kernel()
         if compiled is None:
             elastic = mat["strain"] - plastic
             return elastic_stress(elastic, self.young, self.poisson), elastic, plastic
         g, k = shear_bulk(self.young, self.poisson)
         strain = mat["strain"]
-        stress, elastic = np.empty(strain.shape), np.empty(strain.shape)
+        stress, elastic = (np.empty(strain.shape), np.empty(strain.shape)) if out is None \
+            else out
         compiled.conjugate(*_flat(strain, plastic), k - 2.0 * g / 3.0, 2.0 * g,
                            *_flat(stress, elastic))
         return stress, elastic, plastic
 
     def volume_weight(self) -> np.ndarray:
-        """Quadrature weights (nel, nqp) of the stress-free grain's volume, dV0 / J_ref."""
-        j_ref = self.model.reference_jacobian
-        return self.model.weight / (1.0 if j_ref is None else j_ref)
+        """Quadrature weights (nel, nqp) of the stress-free grain's volume, dV0 / J_ref (kept
+        while the model's weights and J_ref are the same arrays)."""
+        key = (self.model.weight, self.model.reference_jacobian)
+        if self._volume_weight is None or any(a is not b for a, b in
+                                              zip(self._volume_weight[0], key)):
+            j_ref = key[1]
+            self._volume_weight = (key, key[0] / (1.0 if j_ref is None else j_ref))
+        return self._volume_weight[1]
 
     def plastic_work(self, before, after) -> float:
         """Plastic dissipation of one step, ∫ ½ (σ_n + σ_{n+1}) : (ε_p,n+1 − ε_p,n) dV0 / J_ref,
@@ -233,13 +297,11 @@ def _flat(*arrays):
                  for a in arrays)
 
 
-def _frozen(trial: dict, committed: dict, passed: np.ndarray) -> dict:
-    """The trial material state with the committed one on the passed elements (every array
-    whose last two axes are (element, quadrature point)), written into the trial's arrays:
-    the law's new arrays of this evaluation (an array the law passed through from the
-    committed state already holds the committed values)."""
-    nel = passed.size
-    idx = np.flatnonzero(passed)
+def _frozen(trial: dict, committed: dict, idx: np.ndarray, nel: int) -> dict:
+    """The trial material state with the committed one on the passed elements ``idx`` of the
+    ``nel`` (every array whose last two axes are (element, quadrature point)), written into
+    the trial's arrays: the law's new arrays of this evaluation (an array the law passed
+    through from the committed state already holds the committed values)."""
     for key, new in trial.items():
         old = committed.get(key)
         if isinstance(new, np.ndarray) and new.ndim >= 2 and new.shape[-2] == nel and \
@@ -248,6 +310,13 @@ def _frozen(trial: dict, committed: dict, passed: np.ndarray) -> dict:
                 new = trial[key] = np.array(new)
             new[..., idx, :] = old[..., idx, :]
     return trial
+
+
+def _copied(state):
+    """``state`` with its arrays copied, in nested dicts too (other values shared)."""
+    if isinstance(state, dict):
+        return {k: _copied(v) for k, v in state.items()}
+    return state.copy() if isinstance(state, np.ndarray) else state
 
 
 def passed_free_dofs(model, passed: np.ndarray) -> np.ndarray:
@@ -327,6 +396,14 @@ class _EnergyAccount:
     def __init__(self, system: DischargeSystem, kin: Kinematics, mass):
         self.system = system
         self.prev_u = kin.u.copy()
+        # the fields of each record in two sets used in turn (the previous record's are read),
+        # and scratch: a record allocates no array of the mesh's size
+        n = kin.u.size
+        strain = np.shape(kin.state["material"]["strain"])
+        self._turns = [(np.empty(n), np.empty(n), (np.empty(strain), np.empty(strain)))
+                       for _ in range(2)]
+        self._turn = 0
+        self._du, self._scratch = np.empty(n), np.empty(n)
         self.restart(kin)
         self.k0 = kin.kinetic_energy(mass)
         self.prev_conjugate = system.conjugate_state(kin.state)
@@ -350,18 +427,22 @@ class _EnergyAccount:
 
     def record(self, kin: Kinematics, mass, first: bool = False) -> None:
         f_g = self.system.model.f_gravity
-        fc = self.system.contact_force(kin.state)
-        fint = kin.residual + f_g + fc
-        conjugate = self.system.conjugate_state(kin.state)
+        self._turn ^= 1
+        fc_out, fint, conjugate_out = self._turns[self._turn]
+        fc = self.system.contact_force(kin.state, fc_out)
+        np.add(np.add(kin.residual, f_g, out=fint), fc, out=fint)
+        conjugate = self.system.conjugate_state(kin.state, conjugate_out)
+        scratch = self._scratch
         if not first:
-            du = kin.u - self.prev_u
-            self.w_int += 0.5 * float((self.prev_fint + fint) @ du)
-            self.w_c += 0.5 * float((self.prev_fc + fc) @ du)
+            du = np.subtract(kin.u, self.prev_u, out=self._du)
+            self.w_int += 0.5 * float(np.add(self.prev_fint, fint, out=scratch) @ du)
+            self.w_c += 0.5 * float(np.add(self.prev_fc, fc, out=scratch) @ du)
             self.w_g += float(f_g @ du)
             self.d_p += self.system.plastic_work(self.prev_conjugate, conjugate)
-        self.prev_u, self.prev_fc, self.prev_fint = kin.u.copy(), fc, fint
+        np.copyto(self.prev_u, kin.u)
+        self.prev_fc, self.prev_fint = fc, fint
         self.prev_conjugate = conjugate
-        k = kin.kinetic_energy(mass) - self.k0
+        k = kin.kinetic_energy(mass, scratch) - self.k0
         e = self.system.stored_energy(conjugate) - self.e0
         w_d = kin.work_damping - self.w_d0
         values = (k, e, self.d_p, self.w_g, self.w_c, w_d, self.e_out, self.w_int,
@@ -400,7 +481,7 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
         k_contact = None if springs else _contact_stiffness(model)
 
         def critical(kin):
-            return critical_time_step(model.positions(kin.u), system.active_cells, wave_speed,
+            return critical_time_step(system.positions(kin.u), system.active_cells, wave_speed,
                                       node_mass=mass, node_stiffness=k_contact)
         if "dt_critical_initial" not in stats:
             stats["dt_critical_initial"] = critical(start)
@@ -408,7 +489,8 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
                                         critical_step=critical, safety=EXPLICIT_SAFETY,
                                         damping=an.damping, stop_times=outputs,
                                         check_every=STABLE_STEP_EVERY, implicit=springs,
-                                        beta=CONTACT_BETA, gamma=CONTACT_GAMMA)
+                                        beta=CONTACT_BETA, gamma=CONTACT_GAMMA,
+                                        reuse_arrays=REUSE_ARRAYS)
     control = StepControl(dt=dt if an.adaptive else an.dt, adaptive=an.adaptive,
                           error_tolerance=an.error_tolerance,
                           tolerance=fem.tolerance, max_iterations=fem.max_iterations,
@@ -445,8 +527,11 @@ class _Phase:
         self.u_start = u0.copy() if u_start is None else u_start
 
     def snapshot(self, kin: Kinematics) -> Snapshot:
-        return Snapshot(kin.t, kin.u.copy(), kin.v.copy(), kin.state, self.system.passed.copy(),
-                        model=self.model, u_open=self.offset + kin.u - self.u_start)
+        """The state ``kin`` kept for the outputs: copies (an explicit step reuses its arrays,
+        :meth:`DischargeSystem.residual_reusing`)."""
+        return Snapshot(kin.t, kin.u.copy(), kin.v.copy(), _copied(kin.state),
+                        self.system.passed.copy(), model=self.model,
+                        u_open=self.offset + kin.u - self.u_start)
 
 
 def _joined_energy(accounts: list) -> dict[str, np.ndarray]:
@@ -596,9 +681,8 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
         stats["dt_max"] = max(stats["dt_max"], info.dt)
         dt_next = info.dt
         system, mdl = phase.system, phase.model
-        x = mdl.positions(kin.u)
         quality = quality_verdict(*system.element_quality(kin.u), scene.mesh.min_jacobian,
-                                  scene.mesh.min_angle)
+                                  scene.mesh.min_angle, system.quality_scratch)
         rezone_from, on_schedule = None, False
         if not quality.ok:
             monitored = sum(1 for e in rezonings if not e["record"].get("scheduled"))
@@ -641,8 +725,8 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
             progress(kin.t / an.end_time, f"discharge t = {kin.t:.4g} s, dt = {info.dt:.3g} s, "
                                           f"{info.iterations} iterations, "
                                           f"{len(rezonings)} rezonings")
-        now_passed = system.passed | passed_elements(x, mdl.mesh.t)
-        if now_passed.sum() > system.passed.sum() and kin.t < an.end_time * (1 - 1e-12):
+        now_passed = system.newly_passed(kin.u)
+        if now_passed is not None and kin.t < an.end_time * (1 - 1e-12):
             inside = phase.energy.inside(kin, phase.mass)
             system.set_passed(now_passed)
             phase.mass = discharge_mass(mdl, phase.mass_kind, now_passed)

@@ -434,3 +434,14 @@ def element_range(lo, hi, gl, ue, weight, volume, jref, plastic0, eqps0, params,
         for a in range(nd):
             for b in range(nd):
                 ke[el, a, b] += kloc[a, b]
+
+
+@_jit
+def scatter(fe, dofs, out):
+    """out = Σ fe[a, e] on dofs[a, e], summed in np.bincount's order of its ravelled input
+    (:func:`fem.kernels.scatter`)."""
+    out[:] = 0.0
+    nd, nel = dofs.shape
+    for a in range(nd):
+        for e in range(nel):
+            out[dofs[a, e]] += fe[a, e]

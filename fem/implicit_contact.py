@@ -92,7 +92,8 @@ class WallSprings:
     def __init__(self, system):
         self.system = system
 
-    def solve(self, p: np.ndarray, t: float, state, c: np.ndarray) -> np.ndarray:
+    def solve(self, p: np.ndarray, t: float, state, c: np.ndarray,
+              out: np.ndarray | None = None) -> np.ndarray:
         system = self.system
         model = system.model
         model.wall.set_part_scale("outlet", system.opening(t))
@@ -105,9 +106,11 @@ class WallSprings:
             raise ContactUpdateError(
                 f"the implicit contact update did not converge in {CONTACT_ITERATIONS} "
                 f"iterations (largest nodal residual {worst:.3g} m, tolerance {tolerance:.3g} m)")
-        u = p.copy()
+        u = p.copy() if out is None else out
+        if u is not p:
+            u[...] = p
         u[dofs] = u_s
         return u
 
-    def force(self, state) -> np.ndarray:
-        return self.system.contact_force(state)
+    def force(self, state, out: np.ndarray | None = None) -> np.ndarray:
+        return self.system.contact_force(state, out)

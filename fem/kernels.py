@@ -102,21 +102,45 @@ class KernelKinematics:
         self.Fbar, self.jacobian = Fbar, jacobian
 
 
-def internal(layout, u_e, weight, volume, reference_jacobian, state, params, tangent):
+def output_buffers(nel: int, nqp: int, nd: int) -> dict:
+    """Output arrays of :func:`internal` for ``nel`` elements of ``nd`` dofs and ``nqp`` points,
+    for a caller that reuses them (``out``): zeroed once, since the kernel writes the same
+    entries at every call (the tensors' out-of-plane shear components stay 0). ``ue`` holds the
+    element displacements (nel, nd) and ``f`` the assembled force (:func:`scatter`, the caller
+    sizes it)."""
+    tensors = {k: np.zeros((3, 3, nel, nqp)) for k in ("stress", "F", "strain", "plastic")}
+    return dict(tensors, ue=np.zeros((nel, nd)), fe=np.zeros((nel, nd)),
+                ke=np.zeros((1, nd, nd)), jacobian=np.zeros((nel, nqp)),
+                eqps=np.zeros((nel, nqp)), mode=np.zeros((nel, nqp), np.int8))
+
+
+@lru_cache(maxsize=8)
+def _ones(nel: int, nqp: int) -> np.ndarray:
+    ones = np.ones((nel, nqp))
+    ones.flags.writeable = False
+    return ones
+
+
+def internal(layout, u_e, weight, volume, reference_jacobian, state, params, tangent,
+             out: dict | None = None):
     """f_e (nd, nel), K_e (nel, nd, nd) or None, the law's new state, the kinematics and S̄,
     as :meth:`fem.model.GrainModel.internal` before assembly. ``layout`` is
     :func:`gradient_layout` of the active gradients, ``volume`` F-bar's volume weights (None:
-    standard element), ``reference_jacobian`` J_ref (nel, nqp) or None."""
+    standard element), ``reference_jacobian`` J_ref (nel, nqp) or None. Without the tangent,
+    ``out`` (:func:`output_buffers`) takes the outputs instead of new arrays."""
     compiled = _compiled()
     nel, nqp, nd, _ = layout.shape
     fbar = volume is not None
     vol = np.ascontiguousarray(volume if fbar else weight, float)
-    jref = np.ones((nel, nqp)) if reference_jacobian is None else \
+    jref = _ones(nel, nqp) if reference_jacobian is None else \
         np.ascontiguousarray(np.broadcast_to(reference_jacobian, (nel, nqp)), float)
-    fe = np.zeros((nel, nd))
-    ke = np.zeros((nel, nd, nd) if tangent else (1, nd, nd))
-    stress, Fbar, strain, plastic = (np.zeros((3, 3, nel, nqp)) for _ in range(4))
-    jac, eqps, mode = np.empty((nel, nqp)), np.empty((nel, nqp)), np.empty((nel, nqp), np.int8)
+    if out is None or tangent:
+        out = output_buffers(nel, nqp, nd)
+        if tangent:
+            out["ke"] = np.zeros((nel, nd, nd))
+    fe, ke, stress, Fbar = out["fe"], out["ke"], out["stress"], out["F"]
+    strain, plastic, jac = out["strain"], out["plastic"], out["jacobian"]
+    eqps, mode = out["eqps"], out["mode"]
     with PARALLEL:
         compiled.element_loop(threads(), layout,
                               np.ascontiguousarray(u_e.T), np.ascontiguousarray(weight, float),
@@ -125,6 +149,17 @@ def internal(layout, u_e, weight, volume, reference_jacobian, state, params, tan
                               fe, ke, stress, Fbar, jac, strain, plastic, eqps, mode)
     material = {"strain": strain, "plastic_strain": plastic, "eqps": eqps, "mode": mode}
     return fe.T, ke if tangent else None, material, KernelKinematics(Fbar, jac), stress
+
+
+def scatter(fe: np.ndarray, dofs: np.ndarray, n: int, out: np.ndarray | None = None
+            ) -> np.ndarray:
+    """Σ of the element values fe (nd, nel) on their dofs (nd, nel): ``np.bincount`` of them
+    (the reference, whose order of summation the compiled loop keeps: bit-identical), into
+    ``out`` (n,) on the numba backend when it is given."""
+    if out is None or backend() != "numba":
+        return np.bincount(dofs.ravel(), fe.ravel(), n)
+    _compiled().scatter(fe, dofs, out)
+    return out
 
 
 @lru_cache(maxsize=None)

@@ -85,15 +85,16 @@ def _min_angle(ang: np.ndarray) -> np.ndarray:
     return np.where(ang.max(axis=0) >= 180.0, 0.0, ang.min(axis=0))
 
 
-def element_quality(x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def element_quality(x: np.ndarray, t: np.ndarray, out: tuple | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """(:func:`jacobian_ratio`, :func:`min_angle`) of every element: by the compiled loop of
-    :mod:`fem.mesh_quality_kernel` on the numba backend (:func:`fem.kernels.backend`), else by
-    the vectorised functions above."""
+    :mod:`fem.mesh_quality_kernel` on the numba backend (:func:`fem.kernels.backend`), into
+    ``out`` (two arrays (nel,)) if given, else by the vectorised functions above."""
     from fem import kernels
     if kernels.backend() != "numba":
         return jacobian_ratio(x, t), min_angle(x, t)
     from fem.mesh_quality_kernel import quality
-    ratio, angle = np.empty(t.shape[1]), np.empty(t.shape[1])
+    ratio, angle = (np.empty(t.shape[1]), np.empty(t.shape[1])) if out is None else out
     quality(np.ascontiguousarray(x, float), np.ascontiguousarray(t), ratio, angle)
     return ratio, angle
 
@@ -113,12 +114,15 @@ def check_quality(x: np.ndarray, t: np.ndarray, min_jacobian: float,
 
 
 def quality_verdict(jr: np.ndarray, ang: np.ndarray, min_jacobian: float,
-                    min_angle: float) -> QualityCheck:
+                    min_angle: float, scratch: tuple | None = None) -> QualityCheck:
     """:func:`check_quality` from the elements' Jacobian ratios and smallest corner angles
-    (:func:`element_quality`)."""
-    margin = np.minimum(jr - min_jacobian, (ang - min_angle) / 90.0)
-    ok = bool(np.all(jr > 0) and margin.min() >= 0)
-    return QualityCheck(ok, (float(jr.min()), float(ang.min())), int(np.argmin(margin)))
+    (:func:`element_quality`); ``scratch``, two arrays like ``jr``, takes the margins."""
+    a, b = (None, None) if scratch is None else scratch
+    margin = np.minimum(np.subtract(jr, min_jacobian, out=a),
+                        np.divide(np.subtract(ang, min_angle, out=b), 90.0, out=b), out=a)
+    worst = (float(jr.min()), float(ang.min()))
+    ok = bool(worst[0] > 0 and margin.min() >= 0)
+    return QualityCheck(ok, worst, int(np.argmin(margin)))
 
 
 def aspect_ratio(x: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -59,3 +59,20 @@ def quality(x, t, ratio, smallest_angle):
             smallest_angle[el] = 0.0
         else:       # one atan2, at the corner of largest cot (the angles lie in (0°, 180°))
             smallest_angle[el] = math.degrees(math.atan2(best_cross, best_dot))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def smallest_characteristic_length(x, t):
+    """min over the elements of :func:`fem.time_integration.quad_characteristic_length`,
+    A_e / max diagonal (the same operations; NaN if any is, as ``np.min``)."""
+    out = np.inf
+    for el in range(t.shape[1]):
+        a, b, c, d = t[0, el], t[1, el], t[2, el], t[3, el]
+        d13x, d13y = x[0, c] - x[0, a], x[1, c] - x[1, a]
+        d24x, d24y = x[0, d] - x[0, b], x[1, d] - x[1, b]
+        area = 0.5 * abs(d13x * d24y - d13y * d24x)
+        length = area / max(math.hypot(d13x, d13y), math.hypot(d24x, d24y))
+        if length != length:
+            return length
+        out = min(out, length)
+    return out

@@ -100,6 +100,7 @@ class GrainModel:
         #: when ``weight`` is zeroed on elements that have passed the outlet
         self.fbar_volume = self.weight.copy() if element == "fbar" else None
         self.element_dofs = self.basis.element_dofs
+        self._element_dofs_t = np.ascontiguousarray(self.element_dofs.T)   # (nel, nd)
         self._pattern = SparsityPattern(self.element_dofs, self.ndofs)
         self._layout = None   # G in the layout of the tangent assembly (_gradient_layout)
         self._kernel_layout = None  # G in the layout of the compiled kernel (fem.kernels)
@@ -214,9 +215,11 @@ class GrainModel:
         B = axisym.voigt_variations(kin.Fbar, kin.Gbar)
         return np.einsum("Ieq,aIeq,eq->ae", sv, B, self.weight, optimize=True)
 
-    def internal(self, u: np.ndarray, state: dict, tangent: bool = True):
+    def internal(self, u: np.ndarray, state: dict, tangent: bool = True,
+                 out: dict | None = None):
         """f_int, K_int (or None), the trial material state, the kinematics and S̄: the compiled
-        kernel (:mod:`fem.kernels`) for the laws it covers, else the numpy path below."""
+        kernel (:mod:`fem.kernels`) for the laws it covers, else the numpy path below. Without
+        the tangent, the kernel writes into ``out`` (:meth:`output_buffers`) if given."""
         if self._kernel_law is not self.law:
             self._kernel_law = self.law
             self._kernel_params = kernels.law_parameters(self.law, self.strain_measure)
@@ -224,12 +227,24 @@ class GrainModel:
         if params is not None and kernels.backend() == "numba":
             if self._kernel_layout is None or self._kernel_layout[0] is not self.G:
                 self._kernel_layout = (self.G, kernels.gradient_layout(self.G))
+            if out is None or tangent:
+                u_e, out = u[self.element_dofs], None
+            else:
+                u_e = np.take(u, self._element_dofs_t, out=out["ue"], mode="clip").T
             fe, ke, mat, kin, S = kernels.internal(
-                self._kernel_layout[1], u[self.element_dofs], self.weight, self.fbar_volume,
-                self.reference_jacobian, state["material"], params, tangent)
-            f = np.bincount(self.element_dofs.ravel(), fe.ravel(), self.ndofs)
+                self._kernel_layout[1], u_e, self.weight, self.fbar_volume,
+                self.reference_jacobian, state["material"], params, tangent, out)
+            f = kernels.scatter(fe, self.element_dofs, self.ndofs,
+                                None if out is None else out["f"])
             return f, None if ke is None else self._pattern.matrix(ke), mat, kin, S
         return self.internal_numpy(u, state, tangent)
+
+    def output_buffers(self) -> dict:
+        """Arrays for :meth:`residual_and_tangent`'s ``out``: the kernel's
+        (:func:`fem.kernels.output_buffers`), the assembled force ``f`` and the residual ``R``."""
+        nel, nqp = self.weight.shape
+        return dict(kernels.output_buffers(nel, nqp, self.element_dofs.shape[0]),
+                    f=np.zeros(self.ndofs), R=np.zeros(self.ndofs))
 
     def internal_numpy(self, u: np.ndarray, state: dict, tangent: bool = True):
         """:meth:`internal` by the vectorised numpy path (the compiled kernel's reference)."""
@@ -285,12 +300,18 @@ class GrainModel:
                                   self.slave_area)
 
     def residual_and_tangent(self, u: np.ndarray, state: dict, load_factor: float,
-                             tangent: bool = True):
+                             tangent: bool = True, out: dict | None = None):
         """R = f_int + f_contact − λ f_gravity, its tangent K (CSR, unsymmetric) and the trial
-        state (material state, contact history and the contact forces)."""
-        f, K, mat, kin, S = self.internal(u, state, tangent)
+        state (material state, contact history and the contact forces). Without the tangent,
+        the dof vectors and the kernel's arrays go into ``out`` (:meth:`output_buffers`) if
+        given (the wall nodes' contact arrays are new)."""
+        f, K, mat, kin, S = self.internal(u, state, tangent, out)
         cf = self.contact(u, state)
-        R = f - load_factor * self.f_gravity
+        if out is None or tangent:
+            R = f - load_factor * self.f_gravity
+        else:
+            R = np.subtract(f, np.multiply(self.f_gravity, load_factor, out=out["R"]),
+                            out=out["R"])
         np.add.at(R, self.slave_dofs.ravel(), -cf.force.ravel())
         if K is not None:
             K = self._pattern.add_node_blocks(K, self.slave_dofs, cf.stiffness)

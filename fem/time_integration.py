@@ -62,16 +62,22 @@ class DynamicSystem(Protocol):
     def residual(self, u: np.ndarray, t: float, state: Any) -> tuple[np.ndarray, Any]:
         """Static residual R(u, t) and the trial state at u (no tangent)."""
 
+    # optional: residual_reusing(u, t, state), the same into arrays of the system's own that it
+    # reuses every second call (central differences keep the accepted state and the one
+    # before it, no older one; :func:`central_difference_steps` uses it where it exists)
+
 
 class ImplicitPart(Protocol):
     """Forces of R that act on each node alone, integrated implicitly by central differences
     (:func:`central_difference_steps`)."""
 
-    def solve(self, p: np.ndarray, t: float, state: Any, c: np.ndarray) -> np.ndarray:
-        """u = p + c ⊙ f(u) at time t from the committed ``state`` (dof vectors)."""
+    def solve(self, p: np.ndarray, t: float, state: Any, c: np.ndarray,
+              out: np.ndarray | None = None) -> np.ndarray:
+        """u = p + c ⊙ f(u) at time t from the committed ``state`` (dof vectors): ``out`` (which
+        may be ``p``) written and returned, or a new array (the integrator copies it)."""
 
-    def force(self, state: Any) -> np.ndarray:
-        """f of an evaluated (trial) state, as a dof vector."""
+    def force(self, state: Any, out: np.ndarray | None = None) -> np.ndarray:
+        """f of an evaluated (trial) state as a dof vector, into ``out`` as for :meth:`solve`."""
 
 
 class StepFailure(ArithmeticError):
@@ -102,9 +108,10 @@ class Kinematics:
     work_residual: float = 0.0  # ∫ R · du (trapezoidal)
     work_damping: float = 0.0   # ∫ C v · du, dissipated by the damping
 
-    def kinetic_energy(self, mass) -> float:
-        """½ vᵀ M v with M a sparse matrix or a lumped vector."""
-        mv = mass * self.v if np.ndim(mass) == 1 else mass @ self.v
+    def kinetic_energy(self, mass, scratch: np.ndarray | None = None) -> float:
+        """½ vᵀ M v with M a sparse matrix or a lumped vector (M v into ``scratch`` if given,
+        for a lumped M)."""
+        mv = np.multiply(mass, self.v, out=scratch) if np.ndim(mass) == 1 else mass @ self.v
         return 0.5 * float(self.v @ mv)
 
 
@@ -589,6 +596,17 @@ def quad_characteristic_length(x: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return area / diag
 
 
+def smallest_characteristic_length(x: np.ndarray, cells: np.ndarray) -> float:
+    """min of :func:`quad_characteristic_length`: by the compiled loop of
+    :mod:`fem.mesh_quality_kernel` on the numba backend (the same operations, no array
+    allocated), else by the numpy function."""
+    from fem import kernels
+    if kernels.backend() != "numba":
+        return float(np.min(quad_characteristic_length(x, cells)))
+    from fem.mesh_quality_kernel import smallest_characteristic_length as compiled
+    return float(compiled(np.ascontiguousarray(x, float), np.ascontiguousarray(cells)))
+
+
 def critical_time_step(x: np.ndarray, cells: np.ndarray, wave_speed: float,
                        node_mass: np.ndarray | None = None,
                        node_stiffness: np.ndarray | None = None) -> float:
@@ -598,7 +616,7 @@ def critical_time_step(x: np.ndarray, cells: np.ndarray, wave_speed: float,
     :func:`quad_characteristic_length`); contact penalty springs k_i on nodes of mass m_i add
     ω_c² = max k_i / m_i (Weyl's inequality: ω_max² ≤ ω_s² + ω_c²).
     """
-    omega_s = 2.0 * wave_speed / float(np.min(quad_characteristic_length(x, cells)))
+    omega_s = 2.0 * wave_speed / smallest_characteristic_length(x, cells)
     omega_c2 = 0.0
     if node_stiffness is not None and np.any(node_stiffness > 0):
         k = np.asarray(node_stiffness, float)
@@ -614,13 +632,21 @@ def _step_note(h: float, critical: float) -> str:
     return note + ("; a step above the critical step is unstable" if ratio > 1.0 else "")
 
 
+def _into(out: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """``out`` holding ``value`` (an implementation that wrote into ``out`` returned it)."""
+    if value is not out:
+        np.copyto(out, value)
+    return out
+
+
 def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kinematics,
                              t_end: float, *, dt: float,
                              critical_step: Callable[[Kinematics], float],
                              safety: float = 0.8, damping: float = 0.0,
                              stop_times: Sequence[float] = (), check_every: int = 1,
                              implicit: ImplicitPart | None = None, beta: float = 0.5,
-                             gamma: float = 1.0) -> Iterator[tuple[Kinematics, StepInfo]]:
+                             gamma: float = 1.0, reuse_arrays: bool = False
+                             ) -> Iterator[tuple[Kinematics, StepInfo]]:
     """Integrate with central differences and a lumped mass (BLM 2000, Box 6.1).
 
     The step is min(dt, safety · critical_step(state)), re-evaluated every ``check_every``
@@ -629,43 +655,64 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
     enter with Newmark's ``beta`` and ``gamma`` (:mod:`fem.implicit_contact`), a_I = M⁻¹ f_I:
     u_{n+1} = u_n + h v_{n+1/2} + β h² (a_I,n+1 − a_I,n), v_{n+1/2} = v_n + ½ h a_n,
     v_{n+1} = v_{n+1/2} + ½ h a_{n+1} + (γ − ½) h (a_I,n+1 − a_I,n).
+
+    With ``reuse_arrays`` a step allocates no array of the system's size: u, v, a (and the
+    residual and state, by the system's ``residual_reusing`` where it has one) of a yielded
+    state are rewritten two steps later, so the caller keeps at most the last two states and
+    copies what it keeps longer.
     """
     if np.ndim(mass) != 1:
         raise ValueError("central differences need a lumped (vector) mass")
     free = _free_mask(start.u.size, system.fixed)
     inv_m = np.zeros_like(mass)
     inv_m[free] = 1.0 / mass[free]
+    evaluate = getattr(system, "residual_reusing", system.residual) if reuse_arrays else \
+        system.residual
+    # the step's arrays: u, v, a new for each state, or two sets used in turn (the accepted
+    # state and the one before it stay intact for the caller); the rest scratch
+    n_dofs = start.u.size
+    turns = [tuple(np.empty(n_dofs) for _ in range(3)) for _ in range(2)]
+    v_half, cv, du, scratch, c_implicit = (np.empty(n_dofs) for _ in range(5))
+    a_implicit, a_next = np.empty(n_dofs), np.empty(n_dofs)
     prev, h_stable, n = start, None, 0
-    a_implicit = None if implicit is None else implicit.force(start.state) * inv_m
+    if implicit is not None:
+        np.multiply(_into(a_implicit, implicit.force(start.state, out=a_implicit)), inv_m,
+                    out=a_implicit)
     while prev.t < t_end * (1 - 1e-12):
         if h_stable is None or n % check_every == 0:
             h_stable = safety * critical_step(prev)
         target = _step_targets(prev.t, t_end, stop_times)
         h = _clip_to_target(prev.t, min(dt, h_stable), target)
-        v_half = prev.v + 0.5 * h * prev.a
-        u = prev.u + h * v_half
+        u, v, a = turns[n % 2] if reuse_arrays else (np.empty(n_dofs) for _ in range(3))
+        np.add(prev.v, np.multiply(prev.a, 0.5 * h, out=v_half), out=v_half)
+        np.add(prev.u, np.multiply(v_half, h, out=u), out=u)
         try:
             if implicit is not None:
-                u = implicit.solve(u - beta * h * h * a_implicit, prev.t + h, prev.state,
-                                   beta * h * h * inv_m)
-            r, trial = system.residual(u, prev.t + h, prev.state)
+                coef = beta * h * h
+                np.subtract(u, np.multiply(a_implicit, coef, out=scratch), out=u)
+                _into(u, implicit.solve(u, prev.t + h, prev.state,
+                                        np.multiply(inv_m, coef, out=c_implicit), out=u))
+            r, trial = evaluate(u, prev.t + h, prev.state)
         except StepFailure as exc:
             raise IntegrationError(f"central differences stopped at t = {prev.t:.6g} s: {exc} "
                                    f"({_step_note(h, h_stable / safety)})", prev) from None
-        if not np.all(np.isfinite(r)):
+        if not math.isfinite(float(np.add.reduce(r))):   # a NaN or ±inf reaches the sum
             raise IntegrationError(f"central differences: non-finite forces at t = "
                                    f"{prev.t + h:.6g} s ({_step_note(h, h_stable / safety)})",
                                    prev)
-        cv = damping * mass * v_half
-        a = -(r + cv) * inv_m
-        v = v_half + 0.5 * h * a
-        du = u - prev.u
+        np.multiply(np.multiply(mass, damping, out=cv), v_half, out=cv)
+        np.multiply(np.negative(np.add(r, cv, out=a), out=a), inv_m, out=a)
+        np.add(v_half, np.multiply(a, 0.5 * h, out=v), out=v)
+        np.subtract(u, prev.u, out=du)
         if implicit is not None:
-            a_next = implicit.force(trial) * inv_m
-            v = v + (gamma - 0.5) * h * (a_next - a_implicit)
-            a_implicit = a_next
+            np.multiply(_into(a_next, implicit.force(trial, out=a_next)), inv_m, out=a_next)
+            np.multiply(np.subtract(a_next, a_implicit, out=scratch), (gamma - 0.5) * h,
+                        out=scratch)
+            np.add(v, scratch, out=v)
+            a_implicit, a_next = a_next, a_implicit
         prev = Kinematics(prev.t + h, u, v, a, r, trial,
-                          prev.work_residual + 0.5 * float((prev.residual + r) @ du),
+                          prev.work_residual + 0.5 * float(np.add(prev.residual, r,
+                                                                  out=scratch) @ du),
                           prev.work_damping + float(cv @ du))
         n += 1
         yield prev, StepInfo(prev.t, h)

@@ -101,10 +101,10 @@ class LinearSprings:
     def residual(self, u, t, state):
         return self.k_grain @ u + self.springs * u, u
 
-    def solve(self, p, t, state, c):
+    def solve(self, p, t, state, c, out=None):
         return p / (1.0 + c * self.springs)
 
-    def force(self, state):
+    def force(self, state, out=None):
         return -self.springs * state
 
 
@@ -172,10 +172,10 @@ class UnilateralSprings(LinearSprings):
     def residual(self, u, t, state):
         return self.k_grain @ u - self.spring_force(u) - self.load, u
 
-    def solve(self, p, t, state, c):
+    def solve(self, p, t, state, c, out=None):
         return np.where(p < 0.0, p / (1.0 + c * self.springs), p)   # exact: p < 0 ⇔ u < 0
 
-    def force(self, state):
+    def force(self, state, out=None):
         return self.spring_force(state)
 
     def energy(self, m, kin):

@@ -138,6 +138,15 @@ def test_compiled_mesh_quality_equals_the_numpy_functions():
     np.testing.assert_allclose(ratio[:20][positive], 1.0, rtol=1e-12)
     assert np.all(np.isinf(ratio[20:25])) and (ratio[25:] <= 0).sum() > 10
     assert angle[25] == 0.0 and angle[26] == pytest.approx(90.0, abs=1e-12)
+    from fem.time_integration import quad_characteristic_length, smallest_characteristic_length
+    from fem.mesh_quality_kernel import smallest_characteristic_length as compiled
+    for cells in (t, t[:, 25:]):     # the smallest among all (0: two collapsed edges), and
+        smallest = smallest_characteristic_length(x, cells)     # among the others
+        assert smallest == np.min(quad_characteristic_length(x, cells))
+    assert smallest > 0
+    x_nan = x.copy()
+    x_nan[0, 4 * 30] = np.nan
+    assert np.isnan(compiled(x_nan, t)) and np.isnan(np.min(quad_characteristic_length(x_nan, t)))
 
 
 @pytest.mark.parametrize("slip_length", [0.0, 2e-4])
@@ -249,3 +258,16 @@ def test_a_bad_kernel_choice_is_refused_before_any_work(root, tmp_path, silobenc
     assert res.returncode == 2
     assert "SILOBENCH_FEM_KERNELS = 'fortran': allowed are numba, numpy" in res.stderr
     assert "Traceback" not in res.stderr and not out.exists()
+
+
+def test_compiled_scatter_equals_bincount():
+    """Reference: np.bincount of the element values on their dofs, which the compiled loop sums
+    in the same order: equal to the bit, on a transposed (non-contiguous) input as the model
+    passes it, and into an array holding old values."""
+    from fem import element_kernel
+    rng = np.random.default_rng(3)
+    dofs = rng.integers(0, 50, size=(8, 30))
+    fe = rng.normal(size=(30, 8)).T
+    out = rng.normal(size=50)
+    element_kernel.scatter(fe, dofs, out)
+    assert np.array_equal(out, np.bincount(dofs.ravel(), fe.ravel(), 50))
