@@ -30,6 +30,9 @@ Derived outputs (independent of r): ``s_w`` = σ_w/(ρ g r) (Jenike's dimensionl
 r the slant distance from the apex), the wall shear s_w tan φ_w, the mean vertical stress over a
 horizontal section p̄_v = ρ g x S_v (x the height above the apex), and the wall stress ratio
 F = p_n/p̄_v = s_w/(S_v cos α) of that section, the counterpart of EN 1991-4's F_e.
+
+scipy's integrator and root finders are imported where they are used: loading them takes about
+0.2 s, which every CLI call that loads the sources (``silobench validate``) would pay.
 """
 
 from __future__ import annotations
@@ -39,8 +42,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.integrate import solve_ivp, trapezoid
-from scipy.optimize import brentq, minimize_scalar
 
 AXIS_START = 1e-5   # rad: the integration starts off the singular axis by the series of q, ψ
 RTOL, ATOL = 1e-10, 1e-12
@@ -92,6 +93,7 @@ class RadialField:
         ct, st = np.cos(self.theta), np.sin(self.theta)
         szz = srr * ct ** 2 - 2 * trt * st * ct + stt * st ** 2
         a = math.radians(self.alpha)
+        from scipy.integrate import trapezoid
         return float(2.0 / math.tan(a) ** 2 * trapezoid(szz * st / ct ** 4, self.theta))
 
     @property
@@ -148,6 +150,7 @@ def _integrate(q0: float, S: float, alpha: float, dense: bool = False, events=()
     def singular(t, y):
         return S - math.cos(2 * y[1]) - SINGULAR_GAP
     singular.terminal = True
+    from scipy.integrate import solve_ivp
     sol = solve_ivp(_rhs(S), (AXIS_START, alpha), _axis_series(q0, S, AXIS_START),
                     method="LSODA", rtol=RTOL, atol=ATOL,
                     events=(turned, vanished, singular, *events),
@@ -213,6 +216,7 @@ def solve(phi_deg: float, phi_w_deg: float, alpha_deg: float) -> RadialField:
         raise NoRadialField(f"no radial stress field for phi = {phi_deg:g}, phi_w = "
                             f"{phi_w_deg:g}, half-angle {alpha_deg:g} deg: beyond Jenike's "
                             "mass-flow limit")
+    from scipy.optimize import brentq
     q0 = brentq(miss, q, upper, xtol=1e-14, rtol=1e-15)
     t, q, psi, status = _integrate(q0, S, alpha, dense=True)
     if status != 0 or abs(psi[-1] - target) > WALL_TOLERANCE:
@@ -250,6 +254,7 @@ def limit_angle(phi_deg: float, phi_w_deg: float) -> float:
         raise NoRadialField(f"no radial stress field for phi = {phi_deg:g}, phi_w = "
                             f"{phi_w_deg:g} deg at any half-angle")
     lo, hi = logs[max(i - 1, 0)], logs[min(i + 1, logs.size - 1)]
+    from scipy.optimize import minimize_scalar
     best = minimize_scalar(lambda v: -_last_crossing(math.exp(v), S, target),
                            bounds=(lo, hi), method="bounded", options={"xatol": 1e-3})
     return math.degrees(max(vals[i], -best.fun))
