@@ -178,3 +178,19 @@ def test_set_from_applies_a_fragment(root, tmp_path):
                         str(root / "scenes" / "dem_fe.toml"), "--set-from", str(bad)],
                        capture_output=True, text=True, cwd=root)
     assert p.returncode == 2 and "not a [section] table" in p.stderr
+
+
+HEAVY = ("matplotlib", "numba", "scipy", "xarray", "skfem", "dask", "netCDF4")
+
+
+@pytest.mark.parametrize("command", [["validate", "scenes/reference_discharge.toml"], ["keys"],
+                                     ["list"]])
+def test_the_quick_commands_import_no_solver_or_plotting(command):
+    """validate, keys and list run in a fresh process without importing a solver's, the
+    archives' or the plots' libraries (what made `validate` take 0.4 s: the hopper-flow
+    theory's scipy solvers loaded with the sources)."""
+    code = ("import sys; from bench.cli import main; rc = main(%r); "
+            "print(rc, sorted(m for m in %r if m in sys.modules))" % (command, HEAVY))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=REF.parent.parent, check=True).stdout.splitlines()[-1]
+    assert out == "0 []", out
