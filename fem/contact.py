@@ -57,6 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 WALL_PARTS = ("outlet", "hopper", "bottom", "cylinder")
+PART_LABEL = f"<U{max(map(len, WALL_PARTS))}"   # the dtype of ContactForces.part
 CLOSED_GAP = 1e-10  # reference offsets below this fraction of the wall length are round-off
 TANGENTIAL_RATIO = 0.1  # default ε_T / ε_N of a RigidWall built directly
 STICK_SHEAR_RATIO = 0.6  # ε_T h / (c G): the stick spring against the grain's shear modulus
@@ -111,6 +112,20 @@ def _pair_buffers(shape: tuple) -> list[np.ndarray]:
     return [np.empty(shape) for _ in range(4)] + [np.empty(shape, bool) for _ in range(4)]
 
 
+def output_buffers(shape: tuple) -> dict:
+    """Arrays for :meth:`RigidWall.evaluate`'s ``out``, for ``shape`` = (ns, nseg): the pair
+    arrays, each node's stiffness, force, dominant pair and arc length, and the
+    :class:`ContactForces` fields derived from them."""
+    ns = shape[0]
+    return dict(pair=_pair_buffers(shape), stiffness=np.empty((ns, 2, 2)),
+                force=np.empty((ns, 2)), dom=np.empty(ns, np.int64), s_on=np.empty(ns),
+                position=np.empty((ns, 2)), gap=np.empty(ns), normal=np.empty((ns, 2)),
+                tangent=np.empty((ns, 2)), part=np.empty(ns, PART_LABEL),
+                normal_force=np.empty(ns), tangential_force=np.empty(ns),
+                active=np.empty(ns, bool), slipping=np.empty(ns, bool),
+                pair_gap=np.empty(shape))
+
+
 class RigidWall:
     """A rigid polyline wall with Coulomb friction and penalty contact.
 
@@ -128,6 +143,7 @@ class RigidWall:
         if bad:
             raise ValueError(f"wall parts {bad} are not among {WALL_PARTS}")
         self.parts = parts
+        self._labels = np.asarray(parts, dtype=PART_LABEL)
         self.friction = float(friction)
         self.penalty = float(penalty)
         self.tangential_penalty = float(penalty) * tangential_ratio
@@ -136,6 +152,7 @@ class RigidWall:
         self.slip_length = float(slip_length)
         self.edge_allowance = float(edge_allowance)
         self.scale = {p: 1.0 for p in set(parts)}
+        self._scratch = {}       # the compiled loops' temporaries, per number of nodes
         self.set_vertices(vertices)
 
     def set_vertices(self, vertices) -> None:
@@ -154,6 +171,7 @@ class RigidWall:
         cross = self.direction[:-1, 0] * self.direction[1:, 1] - \
             self.direction[:-1, 1] * self.direction[1:, 0]
         self.concave = cross > 0  # interior vertex turning towards the grain
+        self._law_arrays = None   # the compiled loops' segment arguments, until a change
 
     def set_part_scale(self, part: str, factor: float) -> None:
         """Scale the penalty of every segment of ``part`` by ``factor`` in [0, 1] (0 = removed)."""
@@ -161,7 +179,9 @@ class RigidWall:
             raise ValueError(f"wall has no part {part!r}; parts: {sorted(self.scale)}")
         if not 0.0 <= factor <= 1.0:
             raise ValueError(f"part scale {factor} outside [0, 1]")
-        self.scale[part] = float(factor)
+        if self.scale[part] != float(factor):
+            self.scale[part] = float(factor)
+            self._law_arrays = None
 
     def part_start(self, part: str) -> float:
         """Arc length of the first vertex of ``part``."""
@@ -198,7 +218,8 @@ class RigidWall:
         return (self.reference_offsets(x_ref) - s_ref) + u @ self.direction.T
 
     def evaluate(self, x_ref: np.ndarray, u: np.ndarray, s_ref: np.ndarray,
-                 anchor: np.ndarray, area: np.ndarray) -> ContactForces:
+                 anchor: np.ndarray, area: np.ndarray, out: dict | None = None
+                 ) -> ContactForces:
         """Contact forces and their stiffness for slave nodes at x = x_ref + u (ns, 2).
 
         ``s_ref`` are the :meth:`reference_offsets` of ``x_ref`` and ``anchor`` (ns, nseg) the
@@ -207,40 +228,62 @@ class RigidWall:
         reference offsets plus ``u``·n or ``u``·t, so that their round-off scales with the
         displacement, not with the coordinates. Evaluated by the compiled loop of
         :mod:`fem.contact_kernel` on the numba backend (:func:`fem.kernels.backend`), else by
-        :meth:`evaluate_numpy`, its reference.
+        :meth:`evaluate_numpy`, its reference; on the compiled path into ``out``
+        (:func:`output_buffers`) if given, the returned forces' arrays being those.
         """
         from fem import kernels
         if kernels.backend() != "numba":
             return self.evaluate_numpy(x_ref, u, s_ref, anchor, area)
         from fem.contact_kernel import pair_forces
-        ns = s_ref.shape[0]
-        pair = _pair_buffers(s_ref.shape)
-        stiffness, force = np.empty((ns, 2, 2)), np.empty((ns, 2))
-        dom, s_on = np.empty(ns, np.int64), np.empty(ns)
+        out = output_buffers(s_ref.shape) if out is None else out
+        pair, stiffness, force = out["pair"], out["stiffness"], out["force"]
+        dom, s_on = out["dom"], out["s_on"]
         c = np.ascontiguousarray
+        ranges, law = self._kernel_arguments()
         pair_forces(c(x_ref, float), c(u, float), c(s_ref, float), c(anchor, float),
                     c(area, float), self.vertices, self.normal, self.direction, self.length,
-                    self.s_vertex, *self._pair_ranges(), *self._kernel_law(), *pair,
-                    stiffness, force, dom, s_on)
-        del pair[5]                                          # the edge flags
-        return self._forces(x_ref + u, *pair, stiffness, force, dom, s_on)
+                    self.s_vertex, *ranges, *law, *pair, stiffness, force, dom, s_on)
+        return self._forces(np.add(x_ref, u, out=out["position"]), *pair[:5], *pair[6:],
+                            stiffness, force, dom, s_on, out)
 
-    def _kernel_law(self) -> tuple:
+    def _kernel_arguments(self) -> tuple[tuple, tuple]:
+        """(:meth:`_pair_ranges`, :meth:`_kernel_law`), their arrays kept until the vertices
+        or a part's scale change (the law's numbers are read at each call: the static
+        solver's penalty continuation sets them)."""
+        if self._law_arrays is None:
+            self._law_arrays = (self._pair_ranges(), self._segment_scale(), self._free_starts())
+        ranges, scale, free_starts = self._law_arrays
+        return ranges, self._kernel_law(scale, free_starts)
+
+    def _kernel_law(self, scale=None, free_starts=None) -> tuple:
         """The segment scales, free starts and contact law of the compiled loops
         (:mod:`fem.contact_kernel`), in their argument order."""
-        return (self._segment_scale(), self._free_starts(), CLOSED_GAP * float(self.s_vertex[-1]),
-                self.penalty, self.tangential_penalty, self.friction, self.slip_length,
-                self.edge_allowance)
+        return (self._segment_scale() if scale is None else scale,
+                self._free_starts() if free_starts is None else free_starts,
+                CLOSED_GAP * float(self.s_vertex[-1]), self.penalty, self.tangential_penalty,
+                self.friction, self.slip_length, self.edge_allowance)
+
+    def _temporaries(self, ns: int) -> dict:
+        """Scratch of the compiled loops and of :meth:`_forces` for ``ns`` nodes (read only
+        within one call)."""
+        if ns not in self._scratch:
+            shape = (ns, len(self.parts))
+            self._scratch[ns] = dict(pair=_pair_buffers(shape), pairs=np.empty(shape, bool),
+                                     nodes=np.empty(ns, bool), flat=np.empty(ns, np.int64),
+                                     index=np.arange(ns) * shape[1])
+        return self._scratch[ns]
 
     def implicit_positions(self, x_ref: np.ndarray, p: np.ndarray, s_ref: np.ndarray,
                            anchor: np.ndarray, area: np.ndarray, c: np.ndarray,
-                           tolerance: float, iterations: int) -> tuple[np.ndarray, int, float]:
+                           tolerance: float, iterations: int, out: np.ndarray | None = None
+                           ) -> tuple[np.ndarray, int, float]:
         """Displacements u (ns, 2) of the slave nodes with u = p + c ⊙ f(u), f the contact
         force of :meth:`evaluate` with the :meth:`switches` of the predictor p held
         (:mod:`fem.implicit_contact`): (u, most Newton iterations, largest final residual in
         m). Node by node in the compiled loop of
-        :mod:`fem.contact_kernel` on the numba backend, else all nodes together by
-        :func:`fem.implicit_contact.implicit_contact_positions`, its reference."""
+        :mod:`fem.contact_kernel` on the numba backend (u into ``out`` if given), else all
+        nodes together by :func:`fem.implicit_contact.implicit_contact_positions`, its
+        reference."""
         from fem import kernels
         if kernels.backend() != "numba":
             from fem.implicit_contact import implicit_contact_positions
@@ -251,28 +294,52 @@ class RigidWall:
                 return cf.force, cf.stiffness
             return implicit_contact_positions(evaluate, p, c, tolerance, iterations)
         from fem.contact_kernel import implicit_positions
-        u = np.empty((s_ref.shape[0], 2))
+        tmp = self._temporaries(s_ref.shape[0])
+        u = np.empty((s_ref.shape[0], 2)) if out is None else out
         cc = np.ascontiguousarray
+        ranges, law = self._kernel_arguments()
         most, worst = implicit_positions(
             cc(p, float), cc(c, float), float(tolerance), int(iterations), cc(x_ref, float),
             cc(s_ref, float), cc(anchor, float), cc(area, float), self.vertices, self.normal,
-            self.direction, self.length, *self._pair_ranges(), *self._kernel_law(),
-            *_pair_buffers(s_ref.shape), u)
+            self.direction, self.length, *ranges, *law, *tmp["pair"], u)
         return u, int(most), float(worst)
 
     def _forces(self, position, gap, normal_force, tangential, anchor, candidate, active,
-                slipping, stiffness, force, dom, s_on) -> ContactForces:
-        """The :class:`ContactForces` of the pair arrays and each node's dominant pair."""
-        idx = np.arange(dom.size)
+                slipping, stiffness, force, dom, s_on, out: dict | None = None
+                ) -> ContactForces:
+        """The :class:`ContactForces` of the pair arrays and each node's dominant pair; its
+        derived fields into ``out`` (:func:`output_buffers`) if given."""
+        if out is None:
+            idx = np.arange(dom.size)
+            return ContactForces(
+                position=position, gap=gap[idx, dom], normal=self.normal[dom],
+                tangent=self.direction[dom], s=s_on, part=self._labels[dom],
+                normal_force=normal_force.sum(axis=1), tangential_force=tangential.sum(axis=1),
+                active=active.any(axis=1),
+                slipping=active.any(axis=1) & ~(active & ~slipping).any(axis=1),
+                anchor=anchor, stiffness=stiffness, force_vector=force,
+                pair_normal_force=normal_force, pair_tangential_force=tangential,
+                pair_slipping=slipping, pair_gap=np.where(candidate, gap, np.nan))
+        tmp = self._temporaries(dom.size)
+        flat = np.add(tmp["index"], dom, out=tmp["flat"])
+        take = dict(mode="clip")
+        any_active = np.any(active, axis=1, out=out["active"])
+        held = np.logical_and(active, np.logical_not(slipping, out=tmp["pairs"]), out=tmp["pairs"])
+        slips = np.logical_not(np.any(held, axis=1, out=tmp["nodes"]), out=tmp["nodes"])
+        pair_gap = out["pair_gap"]
+        np.copyto(pair_gap, gap)
+        np.copyto(pair_gap, np.nan, where=np.logical_not(candidate, out=tmp["pairs"]))
         return ContactForces(
-            position=position, gap=gap[idx, dom], normal=self.normal[dom],
-            tangent=self.direction[dom], s=s_on, part=np.asarray(self.parts)[dom],
-            normal_force=normal_force.sum(axis=1), tangential_force=tangential.sum(axis=1),
-            active=active.any(axis=1),
-            slipping=active.any(axis=1) & ~(active & ~slipping).any(axis=1),
+            position=position, gap=np.take(gap, flat, out=out["gap"], **take),
+            normal=np.take(self.normal, dom, axis=0, out=out["normal"], **take),
+            tangent=np.take(self.direction, dom, axis=0, out=out["tangent"], **take), s=s_on,
+            part=np.take(self._labels, dom, out=out["part"], **take),
+            normal_force=np.sum(normal_force, axis=1, out=out["normal_force"]),
+            tangential_force=np.sum(tangential, axis=1, out=out["tangential_force"]),
+            active=any_active, slipping=np.logical_and(any_active, slips, out=out["slipping"]),
             anchor=anchor, stiffness=stiffness, force_vector=force,
             pair_normal_force=normal_force, pair_tangential_force=tangential,
-            pair_slipping=slipping, pair_gap=np.where(candidate, gap, np.nan))
+            pair_slipping=slipping, pair_gap=pair_gap)
 
     def _geometry(self, x_ref: np.ndarray, u: np.ndarray):
         """Gaps and local coordinates ξ (ns, nseg) of the points x_ref + u on every segment."""

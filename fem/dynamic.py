@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -102,7 +102,8 @@ class DischargeSystem:
         # arrays of the system's own, so that an explicit step makes none of the mesh's size
         self._turns, self._turn = None, 0   # residual_reusing's two sets of output arrays
         self._positions, self._positions_of = np.empty_like(model.x0), None
-        cells = model.mesh.t
+        self._nodal_dofs = model.basis.nodal_dofs.astype(np.intp)   # (index arrays of numpy's
+        cells = self._cells = model.mesh.t.astype(np.intp)          # own type: no conversion)
         self._passed_scratch = (np.empty(model.x0.shape[1], bool), np.empty(cells.shape, bool),
                                 np.empty(cells.shape[1], bool))
         self._volume_weight = None   # ((weight, J_ref), dV0 / J_ref) of the last call
@@ -137,7 +138,7 @@ class DischargeSystem:
         (:func:`passed_elements`) if it grows, else None; in the system's own arrays."""
         below, corners, out = self._passed_scratch
         np.less(self.positions(u)[1], -PASSED_CLEARANCE, out=below)
-        np.logical_and.reduce(np.take(below, self.model.mesh.t, out=corners, mode="clip"),
+        np.logical_and.reduce(np.take(below, self._cells, out=corners, mode="clip"),
                               axis=0, out=out)
         np.logical_or(out, self.passed, out=out)
         return out.copy() if np.count_nonzero(out) > np.count_nonzero(self.passed) else None
@@ -158,9 +159,8 @@ class DischargeSystem:
         """Current nodal coordinates (2, nnodes) at ``u``, in an array of the system's that a
         call with another ``u`` overwrites (kept while ``u`` is the array it was made at)."""
         if self._positions_of is not u:
-            model = self.model
-            np.add(np.take(u, model.basis.nodal_dofs, out=self._positions, mode="clip"),
-                   model.x0, out=self._positions)
+            np.add(np.take(u, self._nodal_dofs, out=self._positions, mode="clip"),
+                   self.model.x0, out=self._positions)
             self._positions_of = u
         return self._positions
 
@@ -313,9 +313,13 @@ def _frozen(trial: dict, committed: dict, idx: np.ndarray, nel: int) -> dict:
 
 
 def _copied(state):
-    """``state`` with its arrays copied, in nested dicts too (other values shared)."""
+    """``state`` with its arrays copied, in nested dicts and dataclasses (the contact forces)
+    too; other values shared."""
     if isinstance(state, dict):
         return {k: _copied(v) for k, v in state.items()}
+    if is_dataclass(state) and not isinstance(state, type):
+        return replace(state, **{f.name: _copied(getattr(state, f.name)) for f in fields(state)
+                                 if f.init})
     return state.copy() if isinstance(state, np.ndarray) else state
 
 

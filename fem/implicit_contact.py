@@ -91,6 +91,8 @@ class WallSprings:
 
     def __init__(self, system):
         self.system = system
+        n = system.model.slave_dofs.shape
+        self._p, self._c, self._u = np.empty(n), np.empty(n), np.empty(n)   # slave dofs
 
     def solve(self, p: np.ndarray, t: float, state, c: np.ndarray,
               out: np.ndarray | None = None) -> np.ndarray:
@@ -99,9 +101,11 @@ class WallSprings:
         model.wall.set_part_scale("outlet", system.opening(t))
         dofs = model.slave_dofs
         tolerance = CONTACT_TOLERANCE * model.wall_element_size
+        clip = dict(mode="clip")
         u_s, _, worst = model.wall.implicit_positions(
-            model.slave_x0, p[dofs], model.slave_s0, model.commit(state)["contact"]["anchor"],
-            model.slave_area, c[dofs], tolerance, CONTACT_ITERATIONS)
+            model.slave_x0, np.take(p, dofs, out=self._p, **clip), model.slave_s0,
+            model.commit(state)["contact"]["anchor"], model.slave_area,
+            np.take(c, dofs, out=self._c, **clip), tolerance, CONTACT_ITERATIONS, out=self._u)
         if not worst <= tolerance:
             raise ContactUpdateError(
                 f"the implicit contact update did not converge in {CONTACT_ITERATIONS} "

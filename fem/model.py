@@ -33,6 +33,7 @@ import skfem
 from bench.scene import GRAVITY
 from fem import axisym, fbar, kernels
 from fem.contact import RigidWall, p_wave_modulus, tangential_ratio
+from fem.contact import output_buffers as wall_output_buffers
 from fem.sparsity import SparsityPattern
 
 STRAIN_MEASURES = ("hencky", "green-lagrange")
@@ -100,7 +101,7 @@ class GrainModel:
         #: when ``weight`` is zeroed on elements that have passed the outlet
         self.fbar_volume = self.weight.copy() if element == "fbar" else None
         self.element_dofs = self.basis.element_dofs
-        self._element_dofs_t = np.ascontiguousarray(self.element_dofs.T)   # (nel, nd)
+        self._element_dofs_t = np.ascontiguousarray(self.element_dofs.T, np.intp)  # (nel, nd)
         self._pattern = SparsityPattern(self.element_dofs, self.ndofs)
         self._layout = None   # G in the layout of the tangent assembly (_gradient_layout)
         self._kernel_layout = None  # G in the layout of the compiled kernel (fem.kernels)
@@ -123,7 +124,7 @@ class GrainModel:
         #: share of each wall facet in the tributary area of its first and second node (2, nf):
         #: 1 but where a rezoning counts only the part in contact (fem.rezone.contact_share)
         self.wall_share = np.ones(facets.shape)
-        self.slave_dofs = self.basis.nodal_dofs[:, self.slave_nodes].T  # (ns, 2)
+        self.slave_dofs = self.basis.nodal_dofs[:, self.slave_nodes].T.astype(np.intp)  # (ns, 2)
         self.slave_x0 = self.x0[:, self.slave_nodes].T
         self.slave_s0 = wall.reference_offsets(self.slave_x0)
         self.wall_element_size = float(np.mean(np.hypot(*(self.x0[:, facets[1]]
@@ -241,10 +242,13 @@ class GrainModel:
 
     def output_buffers(self) -> dict:
         """Arrays for :meth:`residual_and_tangent`'s ``out``: the kernel's
-        (:func:`fem.kernels.output_buffers`), the assembled force ``f`` and the residual ``R``."""
+        (:func:`fem.kernels.output_buffers`), the assembled force ``f``, the residual ``R`` and
+        the wall's (``contact``: :func:`fem.contact.output_buffers`, the nodes' ``u`` and ``R``)."""
         nel, nqp = self.weight.shape
+        contact = dict(wall_output_buffers((self.slave_dofs.shape[0], len(self.wall.parts))),
+                       u=np.empty(self.slave_dofs.shape), R=np.empty(self.slave_dofs.shape))
         return dict(kernels.output_buffers(nel, nqp, self.element_dofs.shape[0]),
-                    f=np.zeros(self.ndofs), R=np.zeros(self.ndofs))
+                    f=np.zeros(self.ndofs), R=np.zeros(self.ndofs), contact=contact)
 
     def internal_numpy(self, u: np.ndarray, state: dict, tangent: bool = True):
         """:meth:`internal` by the vectorised numpy path (the compiled kernel's reference)."""
@@ -293,26 +297,34 @@ class GrainModel:
             self._layout = (G, np.ascontiguousarray(g2), np.ascontiguousarray(hoop))
         return self._layout[1], self._layout[2]
 
-    def contact(self, u: np.ndarray, state: dict):
-        """Contact forces on the slave nodes at displacement ``u``."""
-        u_s = u[self.slave_dofs]
+    def contact(self, u: np.ndarray, state: dict, out: dict | None = None):
+        """Contact forces on the slave nodes at displacement ``u`` (into ``out``, the
+        ``contact`` part of :meth:`output_buffers`, if given)."""
+        if out is None:
+            u_s = u[self.slave_dofs]
+        else:
+            u_s = np.take(u, self.slave_dofs, out=out["u"], mode="clip")
         return self.wall.evaluate(self.slave_x0, u_s, self.slave_s0, state["contact"]["anchor"],
-                                  self.slave_area)
+                                  self.slave_area, out)
 
     def residual_and_tangent(self, u: np.ndarray, state: dict, load_factor: float,
                              tangent: bool = True, out: dict | None = None):
         """R = f_int + f_contact − λ f_gravity, its tangent K (CSR, unsymmetric) and the trial
         state (material state, contact history and the contact forces). Without the tangent,
         the dof vectors and the kernel's arrays go into ``out`` (:meth:`output_buffers`) if
-        given (the wall nodes' contact arrays are new)."""
+        given."""
         f, K, mat, kin, S = self.internal(u, state, tangent, out)
-        cf = self.contact(u, state)
+        cf = self.contact(u, state, None if out is None or tangent else out["contact"])
         if out is None or tangent:
             R = f - load_factor * self.f_gravity
         else:
             R = np.subtract(f, np.multiply(self.f_gravity, load_factor, out=out["R"]),
                             out=out["R"])
-        np.add.at(R, self.slave_dofs.ravel(), -cf.force.ravel())
+        if out is None or tangent:                   # (the slave dofs are distinct)
+            R[self.slave_dofs] -= cf.force
+        else:
+            on_wall = np.take(R, self.slave_dofs, out=out["contact"]["R"], mode="clip")
+            R[self.slave_dofs] = np.subtract(on_wall, cf.force, out=on_wall)
         if K is not None:
             K = self._pattern.add_node_blocks(K, self.slave_dofs, cf.stiffness)
         trial = {"material": mat, "contact": {"anchor": cf.anchor}, "forces": cf,

@@ -184,6 +184,18 @@ def test_compiled_contact_equals_the_numpy_reference(root, slip_length):
         np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
     np.testing.assert_array_equal(np.isnan(got.pair_gap), np.isnan(ref.pair_gap))
     assert _rel(np.nan_to_num(ref.pair_gap), np.nan_to_num(got.pair_gap)) < TOL
+    # the segment arguments kept between calls follow a part's scale, the penalty set
+    # directly (the static solver's continuation) and the arrays given as ``out``
+    from fem.contact import output_buffers
+    out = output_buffers((ns, nseg))
+    wall.set_part_scale("hopper", 1.0)
+    wall.penalty *= 0.5
+    got = wall.evaluate(x_ref, u, s_ref, anchor, area, out)
+    ref = wall.evaluate_numpy(x_ref, u, s_ref, anchor, area)
+    assert got.force_vector is out["force"] and got.pair_gap is out["pair_gap"]
+    for name in ("normal_force", "force_vector", "stiffness"):
+        assert _rel(getattr(ref, name), getattr(got, name)) < TOL, name
+    np.testing.assert_array_equal(got.slipping, ref.slipping)
 
 
 def test_compiled_point_location_equals_the_numpy_reference(monkeypatch):
