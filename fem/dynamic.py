@@ -114,7 +114,7 @@ class DischargeSystem:
     def _active_arrays(self) -> None:
         """The passed elements' indices and the arrays of the mesh monitor, one value per
         active element; no element quality kept."""
-        self._passed_index = np.flatnonzero(self.passed)
+        self._any_passed = bool(self.passed.any())
         n_active = self._active_cells.shape[1]
         self._quality_out = (np.empty(n_active), np.empty(n_active))
         self.quality_scratch = (np.empty(n_active), np.empty(n_active))   # quality_verdict's
@@ -185,9 +185,8 @@ class DischargeSystem:
                               f"(det F = {trial['min_jacobian']:.3g})")
         if not math.isfinite(float(np.add.reduce(r))):   # a NaN or ±inf reaches the sum (the
             raise StepFailure(f"non-finite forces at t = {t:.6g} s")  # tangent: integrators)
-        if self._passed_index.size:
-            trial["material"] = _frozen(trial["material"], committed["material"],
-                                        self._passed_index, self.passed.size)
+        if self._any_passed:
+            trial["material"] = _frozen(trial["material"], committed["material"], self.passed)
         return r, k, trial
 
     def residual_and_tangent(self, u, t, state):
@@ -297,18 +296,20 @@ def _flat(*arrays):
                  for a in arrays)
 
 
-def _frozen(trial: dict, committed: dict, idx: np.ndarray, nel: int) -> dict:
-    """The trial material state with the committed one on the passed elements ``idx`` of the
-    ``nel`` (every array whose last two axes are (element, quadrature point)), written into
-    the trial's arrays: the law's new arrays of this evaluation (an array the law passed
-    through from the committed state already holds the committed values)."""
+def _frozen(trial: dict, committed: dict, passed: np.ndarray) -> dict:
+    """The trial material state with the committed one on the ``passed`` elements (every array
+    whose last two axes are (element, quadrature point)), written into the trial's arrays:
+    the law's new arrays of this evaluation (an array the law passed through from the
+    committed state already holds the committed values)."""
+    nel = passed.size
+    where = passed[:, None]
     for key, new in trial.items():
         old = committed.get(key)
         if isinstance(new, np.ndarray) and new.ndim >= 2 and new.shape[-2] == nel and \
                 isinstance(old, np.ndarray) and old.shape == new.shape and new is not old:
             if not new.flags.writeable:      # (a read-only view: a copy)
                 new = trial[key] = np.array(new)
-            new[..., idx, :] = old[..., idx, :]
+            np.copyto(new, old, where=where)
     return trial
 
 
