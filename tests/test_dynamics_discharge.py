@@ -316,12 +316,13 @@ def test_an_explicit_step_makes_no_array_of_the_mesh(monkeypatch):
     energy account and the outlet check) writes every dof vector, element array and
     quadrature-point field into arrays made at the integrator's start (``reuse_arrays``).
     Measured by tracemalloc from one step to the next on the reference silo to 0.06 s (its
-    first rezoning and the restarts as elements pass included): the median peak of new memory
-    in a step stays below a fifth of one quadrature-point tensor field, less than one element
-    array (what is new each step: Python objects and a few small arrays of the wall nodes,
-    about 20 kB; the arrays made anew were 1.3–1.6 MB), and the results equal those with the
-    arrays made anew to the bit, outputs, energy account and rezoning records included (an
-    array rewritten while still read would change them)."""
+    first rezoning and the restarts as elements pass included): in nine steps of ten (the
+    others restart as elements pass, reach an output time or rezone) the peak of new memory
+    stays below an eighth of one quadrature-point tensor field, about one scalar field (what
+    is new each step: Python objects and a few small arrays of the wall nodes, about
+    20 kB, after the rezoning as before it; the arrays made anew were 1.3–1.6 MB), and the
+    results equal those with the arrays made anew to the bit, outputs, energy account and
+    rezoning records included (an array rewritten while still read would change them)."""
     import tracemalloc
     from fem import dynamic
     sc = scene.load("scenes/reference_discharge.toml",
@@ -360,7 +361,8 @@ def test_an_explicit_step_makes_no_array_of_the_mesh(monkeypatch):
     tensor_field = 9 * model.weight.size * 8
     in_steps = np.array(peaks[:-1])     # the last reaches the run's end and its outputs
     assert in_steps.size > 100
-    assert np.median(in_steps) < tensor_field / 5, (np.median(in_steps), tensor_field)
+    assert np.percentile(in_steps, 90) < tensor_field / 8, (np.percentile(in_steps, 90),
+                                                            tensor_field)
     made_anew = run(False)
     for name, var in made_anew.data_vars.items():
         np.testing.assert_array_equal(reused[name].values, var.values, err_msg=name)
