@@ -247,21 +247,16 @@ class RigidWall:
                             stiffness, force, dom, s_on, out)
 
     def _kernel_arguments(self) -> tuple[tuple, tuple]:
-        """(:meth:`_pair_ranges`, :meth:`_kernel_law`), their arrays kept until the vertices
-        or a part's scale change (the law's numbers are read at each call: the static
-        solver's penalty continuation sets them)."""
+        """The compiled loops' (:mod:`fem.contact_kernel`) segment ranges (:meth:`_pair_ranges`)
+        and their segment scales, free starts and contact law, in their argument order. The
+        arrays are kept until the vertices or a part's scale change; the law's numbers are
+        read at each call (the static solver's penalty continuation sets them)."""
         if self._law_arrays is None:
             self._law_arrays = (self._pair_ranges(), self._segment_scale(), self._free_starts())
         ranges, scale, free_starts = self._law_arrays
-        return ranges, self._kernel_law(scale, free_starts)
-
-    def _kernel_law(self, scale=None, free_starts=None) -> tuple:
-        """The segment scales, free starts and contact law of the compiled loops
-        (:mod:`fem.contact_kernel`), in their argument order."""
-        return (self._segment_scale() if scale is None else scale,
-                self._free_starts() if free_starts is None else free_starts,
-                CLOSED_GAP * float(self.s_vertex[-1]), self.penalty, self.tangential_penalty,
-                self.friction, self.slip_length, self.edge_allowance)
+        return ranges, (scale, free_starts, CLOSED_GAP * float(self.s_vertex[-1]), self.penalty,
+                        self.tangential_penalty, self.friction, self.slip_length,
+                        self.edge_allowance)
 
     def _temporaries(self, ns: int) -> dict:
         """Scratch of the compiled loops and of :meth:`_forces` for ``ns`` nodes (read only
@@ -307,19 +302,12 @@ class RigidWall:
     def _forces(self, position, gap, normal_force, tangential, anchor, candidate, active,
                 slipping, stiffness, force, dom, s_on, out: dict | None = None
                 ) -> ContactForces:
-        """The :class:`ContactForces` of the pair arrays and each node's dominant pair; its
-        derived fields into ``out`` (:func:`output_buffers`) if given."""
-        if out is None:
-            idx = np.arange(dom.size)
-            return ContactForces(
-                position=position, gap=gap[idx, dom], normal=self.normal[dom],
-                tangent=self.direction[dom], s=s_on, part=self._labels[dom],
-                normal_force=normal_force.sum(axis=1), tangential_force=tangential.sum(axis=1),
-                active=active.any(axis=1),
-                slipping=active.any(axis=1) & ~(active & ~slipping).any(axis=1),
-                anchor=anchor, stiffness=stiffness, force_vector=force,
-                pair_normal_force=normal_force, pair_tangential_force=tangential,
-                pair_slipping=slipping, pair_gap=np.where(candidate, gap, np.nan))
+        """The :class:`ContactForces` of the pair arrays and each node's dominant pair, its
+        derived fields written into ``out`` (:func:`output_buffers`; new arrays if None): the
+        dominant pair's gap, normal, tangent and part, the node's sums over its pairs, whether
+        some pair is closed and whether every closed one slips, the gaps of the candidate
+        pairs (NaN for the others)."""
+        out = output_buffers(gap.shape) if out is None else out
         tmp = self._temporaries(dom.size)
         flat = np.add(tmp["index"], dom, out=tmp["flat"])
         take = dict(mode="clip")

@@ -110,11 +110,12 @@ class WallSprings:
             raise ContactUpdateError(
                 f"the implicit contact update did not converge in {CONTACT_ITERATIONS} "
                 f"iterations (largest nodal residual {worst:.3g} m, tolerance {tolerance:.3g} m)")
-        u = p.copy() if out is None else out
-        if u is not p:
-            u[...] = p
-        u[dofs] = u_s
-        return u
+        if out is None:
+            out = p.copy()
+        elif out is not p:
+            out[...] = p
+        out[dofs] = u_s
+        return out
 
     def force(self, state, out: np.ndarray | None = None) -> np.ndarray:
         return self.system.contact_force(state, out)
