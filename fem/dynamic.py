@@ -32,6 +32,12 @@ stress projected onto equilibrium and a few equilibrium iterations made
 :class:`_Phase`: model, system, mass, energy account) from the same time. Without rezonings
 left, the run stops and the last good state is recorded and written.
 
+An explicit step makes no array of the mesh's size (``REUSE_ARRAYS``): the integrator, the
+force evaluation (:meth:`DischargeSystem.residual_reusing`), the mesh monitor and the energy
+account write into arrays made once, two sets used in turn where a state is kept. The run
+keeps only the accepted state and the one before it (the last good state for a rezoning);
+the recorded snapshots are copies.
+
 The recorded states (:class:`DischargeResult`) are written out by :mod:`fem.discharge_output`
 (the wall-profile dataset, the ``.vtu`` series); :func:`discharge_datasets` is the discharge
 step of the FE source and turns a run cut short into :class:`bench.schema.SourceError`.
