@@ -684,12 +684,12 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
         target = _step_targets(prev.t, t_end, stop_times)
         h = _clip_to_target(prev.t, min(dt, h_stable), target)
         u, v, a = turns[n % 2] if reuse_arrays else (np.empty(n_dofs) for _ in range(3))
-        np.add(prev.v, np.multiply(prev.a, 0.5 * h, out=v_half), out=v_half)
-        np.add(prev.u, np.multiply(v_half, h, out=u), out=u)
+        np.add(prev.v, np.multiply(prev.a, 0.5 * h, out=v_half), out=v_half)  # v_n+1/2
+        np.add(prev.u, np.multiply(v_half, h, out=u), out=u)          # u_n + h v_n+1/2
         try:
             if implicit is not None:
                 coef = beta * h * h
-                np.subtract(u, np.multiply(a_implicit, coef, out=scratch), out=u)
+                np.subtract(u, np.multiply(a_implicit, coef, out=scratch), out=u)  # − β h² a_I,n
                 _into(u, implicit.solve(u, prev.t + h, prev.state,
                                         np.multiply(inv_m, coef, out=c_implicit), out=u))
             r, trial = evaluate(u, prev.t + h, prev.state)
@@ -700,15 +700,15 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
             raise IntegrationError(f"central differences: non-finite forces at t = "
                                    f"{prev.t + h:.6g} s ({_step_note(h, h_stable / safety)})",
                                    prev)
-        np.multiply(np.multiply(mass, damping, out=cv), v_half, out=cv)
-        np.multiply(np.negative(np.add(r, cv, out=a), out=a), inv_m, out=a)
-        np.add(v_half, np.multiply(a, 0.5 * h, out=v), out=v)
+        np.multiply(np.multiply(mass, damping, out=cv), v_half, out=cv)        # C v_n+1/2
+        np.multiply(np.negative(np.add(r, cv, out=a), out=a), inv_m, out=a)  # a_n+1
+        np.add(v_half, np.multiply(a, 0.5 * h, out=v), out=v)                # v_n+1
         np.subtract(u, prev.u, out=du)
         if implicit is not None:
             np.multiply(_into(a_next, implicit.force(trial, out=a_next)), inv_m, out=a_next)
             np.multiply(np.subtract(a_next, a_implicit, out=scratch), (gamma - 0.5) * h,
                         out=scratch)
-            np.add(v, scratch, out=v)
+            np.add(v, scratch, out=v)                  # + (γ − ½) h (a_I,n+1 − a_I,n)
             a_implicit, a_next = a_next, a_implicit
         prev = Kinematics(prev.t + h, u, v, a, r, trial,
                           prev.work_residual + 0.5 * float(np.add(prev.residual, r,
