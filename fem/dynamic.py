@@ -79,10 +79,14 @@ def outlet_scale(t: float, opening_time: float) -> float:
     return float(min(1.0, max(0.0, 1.0 - t / opening_time)))
 
 
-def passed_elements(x: np.ndarray, cells: np.ndarray, clearance: float = PASSED_CLEARANCE
-                    ) -> np.ndarray:
-    """Elements whose nodes all lie below z = −clearance (they have left the silo)."""
-    return np.all(x[1, cells] < -clearance, axis=0)
+def passed_elements(x: np.ndarray, cells: np.ndarray, clearance: float = PASSED_CLEARANCE,
+                    scratch: tuple | None = None) -> np.ndarray:
+    """Elements whose nodes all lie below z = −clearance (they have left the silo); into
+    ``scratch`` (bool arrays (nnodes,), cells' shape and (nel,), the last returned) if given."""
+    below, corners, out = (None, None, None) if scratch is None else scratch
+    below = np.less(x[1], -clearance, out=below)
+    return np.logical_and.reduce(np.take(below, cells, out=corners, mode="clip"), axis=0,
+                                 out=out)
 
 
 class DischargeSystem:
@@ -118,7 +122,7 @@ class DischargeSystem:
             self.set_passed(self.passed)
 
     def _active_arrays(self) -> None:
-        """The passed elements' indices and the arrays of the mesh monitor, one value per
+        """Whether any element has passed, and the arrays of the mesh monitor, one value per
         active element; no element quality kept."""
         self._any_passed = bool(self.passed.any())
         n_active = self._active_cells.shape[1]
@@ -142,10 +146,7 @@ class DischargeSystem:
     def newly_passed(self, u) -> np.ndarray | None:
         """The passed set with the elements that have passed the outlet at ``u``
         (:func:`passed_elements`) if it grows, else None; in the system's own arrays."""
-        below, corners, out = self._passed_scratch
-        np.less(self.positions(u)[1], -PASSED_CLEARANCE, out=below)
-        np.logical_and.reduce(np.take(below, self._cells, out=corners, mode="clip"),
-                              axis=0, out=out)
+        out = passed_elements(self.positions(u), self._cells, scratch=self._passed_scratch)
         np.logical_or(out, self.passed, out=out)
         return out.copy() if np.count_nonzero(out) > np.count_nonzero(self.passed) else None
 

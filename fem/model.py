@@ -90,7 +90,8 @@ class GrainModel:
         #: volume of this model's reference relative to the stress-free grain at each Gauss
         #: point, J_ref (1 on the filled mesh; a rezoned mesh, cut at the current positions,
         #: has J_ref = ρ0/ρ): the law's stress and tangent, per unit stress-free volume, are
-        #: divided by it (energy per unit mass is kept, :mod:`fem.rezone`)
+        #: divided by it (energy per unit mass is kept, :mod:`fem.rezone`); stored
+        #: contiguous, as the element kernel reads it (a strided view was copied at every call)
         self.reference_jacobian = None
         #: grain mass dropped below the outlet by the rezonings that led to this mesh (kg)
         self.mass_dropped_kg = 0.0
@@ -161,6 +162,14 @@ class GrainModel:
     def positions(self, u: np.ndarray) -> np.ndarray:
         """Current nodal coordinates (2, nnodes)."""
         return self.x0 + u[self.basis.nodal_dofs]
+
+    @property
+    def reference_jacobian(self) -> np.ndarray | None:
+        return self._reference_jacobian
+
+    @reference_jacobian.setter
+    def reference_jacobian(self, value) -> None:
+        self._reference_jacobian = None if value is None else np.ascontiguousarray(value, float)
 
     # --- assembly --------------------------------------------------------------------------
     def set_density(self, density) -> None:
@@ -315,14 +324,12 @@ class GrainModel:
         given."""
         f, K, mat, kin, S = self.internal(u, state, tangent, out)
         cf = self.contact(u, state, None if out is None or tangent else out["contact"])
-        if out is None or tangent:
+        if out is None or tangent:                   # (the slave dofs are distinct)
             R = f - load_factor * self.f_gravity
+            R[self.slave_dofs] -= cf.force
         else:
             R = np.subtract(f, np.multiply(self.f_gravity, load_factor, out=out["R"]),
                             out=out["R"])
-        if out is None or tangent:                   # (the slave dofs are distinct)
-            R[self.slave_dofs] -= cf.force
-        else:
             on_wall = np.take(R, self.slave_dofs, out=out["contact"]["R"], mode="clip")
             R[self.slave_dofs] = np.subtract(on_wall, cf.force, out=on_wall)
         if K is not None:

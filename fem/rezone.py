@@ -235,8 +235,7 @@ def transfer(scene, model, u, v, a, trial, u_open, active, pattern, *,
     sigma[0, 1] = sigma[1, 0] = q["sigma_rz"]
     state = new.initial_state()["material"]
     young, poisson = scene.solid.young, scene.solid.poisson
-    # contiguous, as the element kernel reads it (a strided view was copied at every call)
-    new.reference_jacobian = np.ascontiguousarray(q["reference_jacobian"])
+    new.reference_jacobian = q["reference_jacobian"]
     tau = sigma * new.reference_jacobian            # Kirchhoff stress of the stress-free grain
     state["plastic_strain"] = -elastic_compliance(tau, young, poisson)
     for key in names[6:]:
