@@ -54,6 +54,7 @@ from typing import Any, Callable
 import numpy as np
 
 from fem.contact import p_wave_modulus
+from fem.contact_chatter import ChatterCount, outlet_edge_s
 from fem.elastic import elastic_stress, shear_bulk
 from fem.implicit_contact import CONTACT_BETA, CONTACT_GAMMA, WallSprings
 from fem.mass import consistent_mass, lumped_mass
@@ -675,6 +676,7 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
         pattern = discharge_pattern(scene, model, u_static)
 
     matrix = IterationMatrix()   # HHT-α's, kept through the restarts
+    chatter, edge_s = ChatterCount(), outlet_edge_s(model.wall)
     gen = _integrator(scene, phase.system, kin, phase.mass, dt_next, stats, matrix)
     while True:
         try:
@@ -710,6 +712,7 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
             stats["max_penetration_m"] = max(stats["max_penetration_m"],
                                              float(kin.state["forces"].max_penetration))
             last_good = kin
+            chatter.update(kin.state["forces"], edge_s)
             if any(abs(kin.t - t) <= 1e-9 * max(1.0, t) for t in outputs):
                 snap = phase.snapshot(kin)
                 snapshots.append(snap)
@@ -731,6 +734,7 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
             accounts.append(phase.energy)
             last_rezone_time = rezone_from.t
             last_good = kin = phase.kin
+            chatter.restart()
             gen = _integrator(scene, phase.system, kin, phase.mass, dt_next, stats, matrix)
             continue
         if progress is not None:
@@ -758,6 +762,7 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
     stats["max_penetration_ratio"] = stats["max_penetration_m"] / model.wall_element_size
     stats["stop_reason"] = stop_reason
     stats["rezonings"] = len(rezonings)
+    stats.update({f"contact_{k}": n for k, n in chatter.counts.items()})
     stats["wall_time_s"] = time.perf_counter() - clock
     return DischargeResult(snapshots, _joined_energy(accounts), stats, stop_reason, rezonings)
 

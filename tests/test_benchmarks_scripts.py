@@ -99,3 +99,21 @@ def test_fixed_schedule_times_and_a_run_against_itself(root):
     assert all(ec == 0.0 and ep == 0.0 for ec, ep in err.values())
     shifted = ds.assign(overpressure=ds.overpressure + 0.03)
     assert all(ec == pytest.approx(0.03) for ec, _ in fixed.errors(shifted, ds).values())
+    where = fixed.errors(shifted, ds, where=True)
+    assert all(len(row) == 3 and np.isfinite(row[2]) for row in where.values())
+
+
+def test_fixed_schedule_variants_and_the_observed_order_of_the_step_error():
+    """``--every 0`` runs without rezoning, ``--sample`` adds output times, and the observed
+    order of the step error is log2 of the ratio of the successive step pairs' differences
+    (second order: each halving divides the difference by 4)."""
+    from bench.benchmarks import fem_fixed_schedule as fixed
+    assert fixed.schedule_overrides(0.0, 0.1) == ["analysis.max_rezonings=0"]
+    assert fixed.schedule_overrides(0.05, 0.1) == _common.fixed_rezoning_overrides(0.05, 0.1)
+    sc = scenes.load(fixed.SCENE, ["analysis.end_time=0.05", "analysis.output_times=[0.05]"])
+    assert fixed.sampled_times(sc, 0.0) == []
+    assert fixed.sampled_times(sc, 0.02) == ["analysis.output_times=[0.02, 0.04, 0.05]"]
+    rows = [dict(run="hht", reference="hht_dt/2", time=0.1, error_C=0.04, s_error_C=0.3),
+            dict(run="hht_dt/2", reference="hht_dt/4", time=0.1, error_C=0.01, s_error_C=0.2),
+            dict(run="explicit", reference="hht_dt/2", time=0.1, error_C=0.5, s_error_C=0.1)]
+    assert fixed.step_orders(rows) == [(0.1, 0.04, 0.3, 0.01, 0.2, pytest.approx(2.0))]

@@ -15,9 +15,13 @@ HHT-α with Δt/2 (the integrator with and without the mass matrix's difference)
   the outlet (its second wall point; next to the outlet edge the support vanishes);
 - p_n: ‖p_n − p_n,ref‖ / ‖p_n,ref‖ in L2 over the wall (:func:`accuracy.relative_l2`).
 
-Targets (of the rezoning work): C within 0.02, p_n within 1 %. Outputs
-``results/benchmarks/fem_fixed_schedule.{nc,md}`` (``…_to_<t>s`` for another end time than
-0.14 s).
+Targets (of the rezoning work): C within 0.02, p_n within 1 %. The report adds HHT-α's step
+error in C at each time, with where it lies and its observed order (log2 of the ratio of the
+Δt and Δt/2 pairs' differences). ``--sample`` adds output times every so many seconds (the
+explicit run's steps are clipped to them); ``--every 0`` runs without any rezoning (each run
+stops where its mesh monitor fires). Outputs ``results/benchmarks/fem_fixed_schedule.{nc,md}``
+(suffixed ``_to_<t>s`` for another end time than 0.14 s, ``_every_<Δ>s`` for another interval
+than 0.01 s, ``_sampled_<δ>s`` with ``--sample``).
 
 ``--meshes 0.5,1,2,4`` adds the mesh study: HHT-α with the scene's Δt on the same schedule, with
 every element count of the scene's mesh scaled by each factor. Reported at each output time:
@@ -30,12 +34,13 @@ L2 difference of p_n over the wall against the finest mesh. Outputs
 interval than 0.01 s).
 
     python -m bench.benchmarks.fem_fixed_schedule [--every 0.01] [--end-time 0.14]
-                                                  [--meshes 0.5,1,2,4]
+                                                  [--sample 0] [--meshes 0.5,1,2,4]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import tempfile
 from pathlib import Path
 
@@ -59,9 +64,10 @@ COMPARISONS = (("hht", "hht_dt/2"), ("hht_dt/2", "hht_dt/4"), ("explicit", "hht_
 schedule = rezoning_schedule
 
 
-def errors(ds: xr.Dataset, ref: xr.Dataset) -> dict[float, tuple[float, float]]:
+def errors(ds: xr.Dataset, ref: xr.Dataset, where: bool = False) -> dict[float, tuple]:
     """{time: (max |C − C_ref| above the first hopper row, relative L2 of p_n)} at every output
-    time the two share (t > 0), on the reference's wall points."""
+    time the two share (t > 0), on the reference's wall points; with ``where`` each tuple also
+    holds the arc length s of the largest |ΔC|."""
     s = ref.s.values
     hopper = np.flatnonzero(ref.part.values == "hopper")
     above = s > (s[hopper[1]] if hopper.size > 1 else s.min())
@@ -75,15 +81,36 @@ def errors(ds: xr.Dataset, ref: xr.Dataset) -> dict[float, tuple[float, float]]:
         cr = ref.overpressure.values[j]
         ok = above & np.isfinite(c) & np.isfinite(cr)
         p = _on_reference(ds, ref, ds.p_n.values[i])
-        out[float(t)] = (float(np.max(np.abs(c - cr)[ok])) if ok.any() else np.nan,
-                         relative_l2(p, ref.p_n.values[j], s, np.ones_like(s, bool)))
+        dc = np.where(ok, np.abs(c - cr), -np.inf)
+        row = (float(dc.max()) if ok.any() else np.nan,
+               relative_l2(p, ref.p_n.values[j], s, np.ones_like(s, bool)))
+        out[float(t)] = row + ((float(s[np.argmax(dc)]) if ok.any() else np.nan,) if where
+                               else ())
     return out
 
 
-def study(every: float, end_time: float, outdir: Path):
+def sampled_times(sc, every: float) -> list[str]:
+    """Overrides that add output times every ``every`` s up to the end time (0: none)."""
+    if every <= 0:
+        return []
+    end = sc.analysis.end_time
+    extra = [round(every * k, 10) for k in range(1, int(math.floor(end / every + 1e-9)) + 1)]
+    times = sorted({float(t) for t in sc.analysis.output_times} | {t for t in extra if t <= end})
+    return ["analysis.output_times=[" + ", ".join(repr(t) for t in times) + "]"]
+
+
+def schedule_overrides(every: float, end_time: float) -> list[str]:
+    """The fixed schedule every ``every`` s; ``every`` = 0: no rezoning at all (the runs stop
+    where the mesh monitor fires and are compared up to there)."""
+    return (fixed_rezoning_overrides(every, end_time) if every > 0
+            else ["analysis.max_rezonings=0"])
+
+
+def study(every: float, end_time: float, outdir: Path, sample: float = 0.0):
     base = scenes.load(SCENE)
     base = base.with_overrides(end_time_overrides(base, end_time) + ["fem.output_fields=false"]
-                               + fixed_rezoning_overrides(every, end_time))
+                               + schedule_overrides(every, end_time))
+    base = base.with_overrides(sampled_times(base, sample))
     dt = base.analysis.dt
     half = base.with_overrides([f"analysis.dt={dt / 2!r}"])
     runs = {"hht": base, "hht_dt/2": half,
@@ -95,8 +122,9 @@ def study(every: float, end_time: float, outdir: Path):
         data[name], stats[name] = run_once(sc, outdir)
     rows = []
     for name, ref in COMPARISONS:
-        for t, (ec, ep) in errors(data[name], data[ref]).items():
-            rows.append(dict(run=name, reference=ref, time=t, error_C=ec, error_p_n=ep))
+        for t, (ec, ep, sc) in errors(data[name], data[ref], where=True).items():
+            rows.append(dict(run=name, reference=ref, time=t, error_C=ec, error_p_n=ep,
+                             s_error_C=sc))
     return base, rows, stats
 
 
@@ -129,7 +157,7 @@ def mesh_study(every: float, end_time: float, outdir: Path, factors: list[float]
     """HHT-α on each mesh level with the same fixed schedule: rows per (level, time)."""
     base = scenes.load(SCENE)
     base = base.with_overrides(end_time_overrides(base, end_time) + ["fem.output_fields=false"]
-                               + fixed_rezoning_overrides(every, end_time))
+                               + schedule_overrides(every, end_time))
     data, stats = {}, {}
     for f in factors:
         data[f], stats[f] = run_once(base.with_overrides(scaled_mesh(base, f)), outdir)
@@ -184,23 +212,55 @@ def mesh_report(base, rows, stats, every: float, factors: list[float]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def step_orders(rows) -> list[tuple]:
+    """(t, ΔC(Δt, Δt/2), its s, ΔC(Δt/2, Δt/4), its s, observed order log2 of their ratio)
+    at every time both step pairs share (Roache 1998, §5.4, with the differences of successive
+    levels)."""
+    pair = {(r["run"], r["time"]): r for r in rows}
+    out = []
+    for t in sorted({r["time"] for r in rows}):
+        a, b = pair.get(("hht", t)), pair.get(("hht_dt/2", t))
+        if a is None or b is None or a["reference"] != "hht_dt/2":
+            continue
+        ea, eb = a["error_C"], b["error_C"]
+        order = float(np.log2(ea / eb)) if ea > 0 and eb > 0 else float("nan")
+        out.append((t, ea, a["s_error_C"], eb, b["s_error_C"], order))
+    return out
+
+
 def report(base, rows, stats, every: float) -> str:
-    lines = [f"# Discharge on a fixed rezoning schedule (every {every:g} s)", "",
-             f"Reference discharge to {base.analysis.end_time:g} s, rezoned at "
-             f"{len(base.analysis.rezone_times)} fixed times and no others. Targets: C within "
+    how = (f"rezoned at {len(base.analysis.rezone_times)} fixed times (every {every:g} s) and no "
+           "others" if every > 0 else "without rezoning (each run stops where its mesh monitor "
+           "fires)")
+    title = f"every {every:g} s" if every > 0 else "none"
+    lines = [f"# Discharge on a fixed rezoning schedule ({title})", "",
+             f"Reference discharge to {base.analysis.end_time:g} s, {how}. Targets: C within "
              "0.02 above the first hopper row, p_n within 1 % (L2 over the wall).", "",
-             "| run | last time (s) | stop | rezonings | discharge wall time (s) |",
-             "|---|---|---|---|---|"]
+             "| run | last time (s) | stop | rezonings | steps | stick–slip switches "
+             "(one-step reversals) | open–closed switches | discharge wall time (s) |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, st in stats.items():
         lines.append(f"| {name} | {st['discharge_last_time_s']:.4g} | "
                      f"{st['discharge_stop_reason']} | {st['discharge_rezonings']} | "
+                     f"{st['discharge_steps']} | {st['discharge_contact_switches_stick_slip']} "
+                     f"({st['discharge_contact_reversals_stick_slip']}) | "
+                     f"{st['discharge_contact_switches_open_closed']} | "
                      f"{st['discharge_wall_time_s']:.1f} |")
-    lines += ["", "| run | against | t (s) | max ΔC | ‖Δp_n‖/‖p_n‖ | within targets |",
+    lines += ["", "Switches: changes of a wall node's contact status between accepted steps "
+              "(fem.contact_chatter).", "", "| run | against | t (s) | max ΔC | ‖Δp_n‖/‖p_n‖ | within targets |",
               "|---|---|---|---|---|---|"]
     for r in rows:
         ok = r["error_C"] <= TARGET_C and r["error_p_n"] <= TARGET_P
         lines.append(f"| {r['run']} | {r['reference']} | {r['time']:g} | {r['error_C']:.4f} | "
                      f"{r['error_p_n']:.4f} | {'yes' if ok else 'no'} |")
+    lines += ["", "Step error of HHT-α in C: the largest difference of each step pair, where it "
+              "lies (arc length s from the outlet edge) and the observed order of the step "
+              "error, log2 of the ratio of the two (2 for HHT-α on a smooth solution).", "",
+              "| t (s) | ΔC Δt vs Δt/2 | at s (m) | ΔC Δt/2 vs Δt/4 | at s (m) "
+              "| observed order |",
+              "|---|---|---|---|---|---|"]
+    for t, ea, sa, eb, sb, order in step_orders(rows):
+        lines.append(f"| {t:g} | {ea:.4f} | {sa:.3f} | {eb:.4f} | {sb:.3f} | {order:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -208,10 +268,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.benchmarks.fem_fixed_schedule")
     ap.add_argument("--every", type=float, default=0.01, help="rezoning interval, s")
     ap.add_argument("--end-time", type=float, default=0.14, help="discharge end time, s")
+    ap.add_argument("--sample", type=float, default=0.0,
+                    help="add output times every SAMPLE s (0: the scene's output times)")
     ap.add_argument("--meshes", default="",
                     help="mesh factors of the mesh study, comma-separated (e.g. 0.5,1,2,4); "
                          "empty: the step and integrator study")
     args = ap.parse_args(argv)
+    for key in ("every", "sample"):
+        if getattr(args, key) < 0:
+            ap.error(f"--{key} {getattr(args, key):g}: allowed ≥ 0 s")
+    if args.end_time <= 0:
+        ap.error(f"--end-time {args.end_time:g}: allowed > 0 s")
     if args.meshes:
         try:
             factors = sorted(float(f) for f in args.meshes.split(","))
@@ -230,12 +297,14 @@ def main(argv=None) -> int:
         write_text_atomic(RESULTS / f"{name}.md", text)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
-        base, rows, stats = study(args.every, args.end_time, Path(tmp))
+        base, rows, stats = study(args.every, args.end_time, Path(tmp), args.sample)
     text = report(base, rows, stats, args.every)
     print(text)
     ds = xr.Dataset({k: ("row", [r[k] for r in rows])
-                     for k in ("run", "reference", "time", "error_C", "error_p_n")})
-    name = "fem_fixed_schedule" + ("" if args.end_time == 0.14 else f"_to_{args.end_time:g}s")
+                     for k in ("run", "reference", "time", "error_C", "error_p_n", "s_error_C")})
+    name = ("fem_fixed_schedule" + ("" if args.end_time == 0.14 else f"_to_{args.end_time:g}s")
+            + ("" if args.every == 0.01 else f"_every_{args.every:g}s")
+            + (f"_sampled_{args.sample:g}s" if args.sample > 0 else ""))
     archive(ds, name, "FE discharge on a fixed rezoning schedule")
     write_text_atomic(RESULTS / f"{name}.md", text)
     return 0
