@@ -321,3 +321,15 @@ def test_rezoning_at_scheduled_times(static):
     assert out.rezonings[0]["record"]["time_s"] == pytest.approx(0.03)
     assert out.rezonings[0]["record"]["scheduled"] == 1
     assert out.snapshots[-1].model is not model
+
+
+def test_the_outlet_edge_contact_does_not_chatter(discharge):
+    """No wall node's contact opens and closes again at the next step, and the three nodes at
+    the outlet edge switch and switch back at fewer than 1 % of their steps (fem.contact_chatter;
+    the rezoning issue's requirement that the outlet-edge contact must not chatter: a chattering
+    node reverses at a large share of its steps; 1 % is a chosen bound, measured 1 and 2
+    one-step stick–slip reversals in about 300 steps × 3 nodes)."""
+    _, _, out = discharge
+    assert out.stats["contact_reversals_open_closed"] == 0
+    assert out.stats["contact_reversals_at_outlet_edge"] < 0.01 * 3 * out.stats["steps"]
+    assert out.stats["contact_switches_stick_slip"] > 0      # the counter sees the wall slide

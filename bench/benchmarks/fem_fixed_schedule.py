@@ -232,8 +232,9 @@ def report(base, rows, stats, every: float) -> str:
     how = (f"rezoned at {len(base.analysis.rezone_times)} fixed times (every {every:g} s) and no "
            "others" if every > 0 else "without rezoning (each run stops where its mesh monitor "
            "fires)")
-    title = f"every {every:g} s" if every > 0 else "none"
-    lines = [f"# Discharge on a fixed rezoning schedule ({title})", "",
+    title = (f"Discharge on a fixed rezoning schedule (every {every:g} s)" if every > 0
+             else "Discharge without rezoning")
+    lines = [f"# {title}", "",
              f"Reference discharge to {base.analysis.end_time:g} s, {how}. Targets: C within "
              "0.02 above the first hopper row, p_n within 1 % (L2 over the wall).", "",
              "| run | last time (s) | stop | rezonings | steps | stick–slip switches "
