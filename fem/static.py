@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from bench.schema import SourceError
+from fem.contact_chatter import contact_status
 from fem.time_integration import INADMISSIBLE_HALVINGS, IterationMatrix, OrderedFactor
 
 LINE_SEARCH_STEPS = 4
@@ -232,9 +233,7 @@ def newton_with_penalty_continuation(model, u, state, load_factor, *, first_incr
 
 def _status_changes(before, after) -> int:
     """Number of wall nodes whose contact status (open, stick, slip) differs."""
-    def status(f):
-        return np.where(f.active, np.where(f.slipping, 2, 1), 0)
-    return int(np.count_nonzero(status(before) != status(after)))
+    return int(np.count_nonzero(contact_status(before) != contact_status(after)))
 
 
 def static_increments(model, fem, *, u0=None, state0=None, progress=None, coupler=None):
