@@ -1,6 +1,6 @@
 """fem.contact_chatter: switches and one-step reversals of the wall nodes' contact status, on
-hand-made status sequences (reference: the definitions of the module docstring). The counts of
-the archived discharges are checked in tests/test_long_discharge.py."""
+hand-made status sequences (reference: the definitions of the module docstring). A discharge's
+counts are checked in tests/test_rezone_discharge.py."""
 
 from __future__ import annotations
 

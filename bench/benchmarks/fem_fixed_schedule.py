@@ -21,7 +21,8 @@ error in C at each time, with where it lies and its observed order (log2 of the 
 explicit run's steps are clipped to them); ``--every 0`` runs without any rezoning (each run
 stops where its mesh monitor fires). Outputs ``results/benchmarks/fem_fixed_schedule.{nc,md}``
 (suffixed ``_to_<t>s`` for another end time than 0.14 s, ``_every_<Δ>s`` for another interval
-than 0.01 s, ``_sampled_<δ>s`` with ``--sample``).
+than 0.01 s, ``_sampled_<δ>s`` with ``--sample``, ``_mesh_x<f>`` with ``--mesh-factor``, which
+scales every element count of the scene's mesh).
 
 ``--meshes 0.5,1,2,4`` adds the mesh study: HHT-α with the scene's Δt on the same schedule, with
 every element count of the scene's mesh scaled by each factor. Reported at each output time:
@@ -34,7 +35,8 @@ L2 difference of p_n over the wall against the finest mesh. Outputs
 interval than 0.01 s).
 
     python -m bench.benchmarks.fem_fixed_schedule [--every 0.01] [--end-time 0.14]
-                                                  [--sample 0] [--meshes 0.5,1,2,4]
+                                                  [--sample 0] [--mesh-factor 1]
+                                                  [--meshes 0.5,1,2,4]
 """
 
 from __future__ import annotations
@@ -106,10 +108,17 @@ def schedule_overrides(every: float, end_time: float) -> list[str]:
             else ["analysis.max_rezonings=0"])
 
 
-def study(every: float, end_time: float, outdir: Path, sample: float = 0.0):
+def schedule_title(every: float, what: str = "Discharge") -> str:
+    return (f"{what} on a fixed rezoning schedule (every {every:g} s)" if every > 0
+            else f"{what} without rezoning")
+
+
+def study(every: float, end_time: float, outdir: Path, sample: float = 0.0,
+          mesh_factor: float = 1.0):
     base = scenes.load(SCENE)
     base = base.with_overrides(end_time_overrides(base, end_time) + ["fem.output_fields=false"]
-                               + schedule_overrides(every, end_time))
+                               + schedule_overrides(every, end_time)
+                               + (scaled_mesh(base, mesh_factor) if mesh_factor != 1 else []))
     base = base.with_overrides(sampled_times(base, sample))
     dt = base.analysis.dt
     half = base.with_overrides([f"analysis.dt={dt / 2!r}"])
@@ -122,9 +131,9 @@ def study(every: float, end_time: float, outdir: Path, sample: float = 0.0):
         data[name], stats[name] = run_once(sc, outdir)
     rows = []
     for name, ref in COMPARISONS:
-        for t, (ec, ep, sc) in errors(data[name], data[ref], where=True).items():
+        for t, (ec, ep, where) in errors(data[name], data[ref], where=True).items():
             rows.append(dict(run=name, reference=ref, time=t, error_C=ec, error_p_n=ep,
-                             s_error_C=sc))
+                             s_error_C=where))
     return base, rows, stats
 
 
@@ -180,7 +189,7 @@ def mesh_study(every: float, end_time: float, outdir: Path, factors: list[float]
 
 
 def mesh_report(base, rows, stats, every: float, factors: list[float]) -> str:
-    lines = [f"# Discharge mesh study on a fixed rezoning schedule (every {every:g} s)", "",
+    lines = [f"# {schedule_title(every, 'Discharge mesh study')}", "",
              f"HHT-α Δt = {base.analysis.dt:g} s to {base.analysis.end_time:g} s; mesh "
              f"{base.mesh.n_radial} × {base.mesh.n_cylinder} + {base.mesh.n_hopper} scaled by "
              + ", ".join(f"{f:g}" for f in factors) + ". Near-outlet hopper peak: the largest C "
@@ -232,11 +241,10 @@ def report(base, rows, stats, every: float) -> str:
     how = (f"rezoned at {len(base.analysis.rezone_times)} fixed times (every {every:g} s) and no "
            "others" if every > 0 else "without rezoning (each run stops where its mesh monitor "
            "fires)")
-    title = (f"Discharge on a fixed rezoning schedule (every {every:g} s)" if every > 0
-             else "Discharge without rezoning")
-    lines = [f"# {title}", "",
-             f"Reference discharge to {base.analysis.end_time:g} s, {how}. Targets: C within "
-             "0.02 above the first hopper row, p_n within 1 % (L2 over the wall).", "",
+    lines = [f"# {schedule_title(every)}", "",
+             f"Reference discharge to {base.analysis.end_time:g} s, {how}; mesh "
+             f"{base.mesh.n_radial} × {base.mesh.n_cylinder} + {base.mesh.n_hopper}. Targets: C "
+             "within 0.02 above the first hopper row, p_n within 1 % (L2 over the wall).", "",
              "| run | last time (s) | stop | rezonings | steps | stick–slip switches "
              "(one-step reversals) | open–closed switches | discharge wall time (s) |",
              "|---|---|---|---|---|---|---|---|"]
@@ -248,7 +256,8 @@ def report(base, rows, stats, every: float) -> str:
                      f"{st['discharge_contact_switches_open_closed']} | "
                      f"{st['discharge_wall_time_s']:.1f} |")
     lines += ["", "Switches: changes of a wall node's contact status between accepted steps "
-              "(fem.contact_chatter).", "", "| run | against | t (s) | max ΔC | ‖Δp_n‖/‖p_n‖ | within targets |",
+              "(fem.contact_chatter).", "",
+              "| run | against | t (s) | max ΔC | ‖Δp_n‖/‖p_n‖ | within targets |",
               "|---|---|---|---|---|---|"]
     for r in rows:
         ok = r["error_C"] <= TARGET_C and r["error_p_n"] <= TARGET_P
@@ -271,6 +280,8 @@ def main(argv=None) -> int:
     ap.add_argument("--end-time", type=float, default=0.14, help="discharge end time, s")
     ap.add_argument("--sample", type=float, default=0.0,
                     help="add output times every SAMPLE s (0: the scene's output times)")
+    ap.add_argument("--mesh-factor", type=float, default=1.0,
+                    help="scale every element count of the scene's mesh (step study)")
     ap.add_argument("--meshes", default="",
                     help="mesh factors of the mesh study, comma-separated (e.g. 0.5,1,2,4); "
                          "empty: the step and integrator study")
@@ -280,6 +291,8 @@ def main(argv=None) -> int:
             ap.error(f"--{key} {getattr(args, key):g}: allowed ≥ 0 s")
     if args.end_time <= 0:
         ap.error(f"--end-time {args.end_time:g}: allowed > 0 s")
+    if args.mesh_factor <= 0:
+        ap.error(f"--mesh-factor {args.mesh_factor:g}: allowed > 0")
     if args.meshes:
         try:
             factors = sorted(float(f) for f in args.meshes.split(","))
@@ -298,14 +311,16 @@ def main(argv=None) -> int:
         write_text_atomic(RESULTS / f"{name}.md", text)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
-        base, rows, stats = study(args.every, args.end_time, Path(tmp), args.sample)
+        base, rows, stats = study(args.every, args.end_time, Path(tmp), args.sample,
+                                  args.mesh_factor)
     text = report(base, rows, stats, args.every)
     print(text)
     ds = xr.Dataset({k: ("row", [r[k] for r in rows])
                      for k in ("run", "reference", "time", "error_C", "error_p_n", "s_error_C")})
     name = ("fem_fixed_schedule" + ("" if args.end_time == 0.14 else f"_to_{args.end_time:g}s")
             + ("" if args.every == 0.01 else f"_every_{args.every:g}s")
-            + (f"_sampled_{args.sample:g}s" if args.sample > 0 else ""))
+            + (f"_sampled_{args.sample:g}s" if args.sample > 0 else "")
+            + ("" if args.mesh_factor == 1 else f"_mesh_x{args.mesh_factor:g}"))
     archive(ds, name, "FE discharge on a fixed rezoning schedule")
     write_text_atomic(RESULTS / f"{name}.md", text)
     return 0
