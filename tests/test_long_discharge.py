@@ -64,3 +64,16 @@ def test_every_rezoning_of_the_long_discharge_meets_the_transfer_targets(archive
     above = ds.s.values > ds.s.values[hopper[1]]
     jump = np.abs(ds.rezoning_p_n_after.values - ds.rezoning_p_n_before.values)[:, above]
     assert np.all(jump.max(axis=1) < 0.02 * float(ds.p_n_static.max()))
+
+
+def test_the_outlet_edge_contact_of_the_long_discharge_does_not_chatter(archive):
+    """Over the 2 s discharge the three wall nodes at the outlet edge switch contact status and
+    switch back at the next step at fewer than 1 % of their steps (fem.contact_chatter; the
+    rezoning issue's requirement, with the bound of tests/test_rezone_discharge.py; measured 0
+    in 2027 steps), and the wall nodes open and close again at the next step at most once per
+    1000 steps (a chosen bound; measured once in 2027 steps)."""
+    stats = json.loads(archive.attrs["solver_stats"])
+    steps = stats["discharge_steps"]
+    assert stats["discharge_contact_reversals_at_outlet_edge"] < 0.01 * 3 * steps
+    assert stats["discharge_contact_reversals_open_closed"] <= steps / 1000
+    assert stats["discharge_contact_switches_stick_slip"] > 0
