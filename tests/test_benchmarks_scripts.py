@@ -101,6 +101,9 @@ def test_fixed_schedule_times_and_a_run_against_itself(root):
     assert all(ec == pytest.approx(0.03) for ec, _ in fixed.errors(shifted, ds).values())
     where = fixed.errors(shifted, ds, where=True)
     assert all(len(row) == 3 and np.isfinite(row[2]) for row in where.values())
+    near_edge = ds.assign(overpressure=ds.overpressure + 0.03 * (ds.s <= 0.3))
+    assert all(ec == pytest.approx(0.03) for ec, _ in fixed.errors(near_edge, ds).values())
+    assert all(ec == 0.0 for ec, _ in fixed.errors(near_edge, ds, lower=0.3).values())
 
 
 def test_fixed_schedule_variants_and_the_observed_order_of_the_step_error():

@@ -15,7 +15,9 @@ HHT-α with Δt/2 (the integrator with and without the mass matrix's difference)
   the outlet (its second wall point; next to the outlet edge the support vanishes);
 - p_n: ‖p_n − p_n,ref‖ / ‖p_n,ref‖ in L2 over the wall (:func:`accuracy.relative_l2`).
 
-Targets (of the rezoning work): C within 0.02, p_n within 1 %. The report adds HHT-α's step
+Targets (of the rezoning work): C within 0.02, p_n within 1 %. The report also gives max |ΔC|
+above s = ``EDGE_ZONE`` (0.3 m, :mod:`bench.benchmarks.fem_rezoning`): a fixed distance from
+the outlet edge, where the first element row's top moves with the mesh. It adds HHT-α's step
 error in C at each time, with where it lies and its observed order (log2 of the ratio of the
 Δt and Δt/2 pairs' differences). ``--sample`` adds output times every so many seconds (the
 explicit run's steps are clipped to them); ``--every 0`` runs without any rezoning (each run
@@ -54,6 +56,7 @@ from bench.benchmarks._common import (RESULTS, archive, end_time_overrides,
                                       fixed_rezoning_overrides, rezoning_schedule)
 from bench.benchmarks.accuracy import _on_reference, relative_l2
 from bench.benchmarks.fem_discharge import SCENE, run_once
+from bench.benchmarks.fem_rezoning import EDGE_ZONE
 from bench.schema import write_text_atomic
 
 TARGET_C, TARGET_P = 0.02, 0.01
@@ -66,13 +69,17 @@ COMPARISONS = (("hht", "hht_dt/2"), ("hht_dt/2", "hht_dt/4"), ("explicit", "hht_
 schedule = rezoning_schedule
 
 
-def errors(ds: xr.Dataset, ref: xr.Dataset, where: bool = False) -> dict[float, tuple]:
+def errors(ds: xr.Dataset, ref: xr.Dataset, where: bool = False,
+           lower: float | None = None) -> dict[float, tuple]:
     """{time: (max |C − C_ref| above the first hopper row, relative L2 of p_n)} at every output
     time the two share (t > 0), on the reference's wall points; with ``where`` each tuple also
-    holds the arc length s of the largest |ΔC|."""
+    holds the arc length s of the largest |ΔC|; with ``lower`` the C metric is taken above
+    s = ``lower`` instead of the first hopper row."""
     s = ref.s.values
     hopper = np.flatnonzero(ref.part.values == "hopper")
-    above = s > (s[hopper[1]] if hopper.size > 1 else s.min())
+    if lower is None:
+        lower = s[hopper[1]] if hopper.size > 1 else s.min()
+    above = s > lower
     out = {}
     for j, t in enumerate(ref.time.values):
         match = np.flatnonzero(np.isclose(ds.time.values, t, rtol=1e-9, atol=1e-12))
@@ -131,9 +138,10 @@ def study(every: float, end_time: float, outdir: Path, sample: float = 0.0,
         data[name], stats[name] = run_once(sc, outdir)
     rows = []
     for name, ref in COMPARISONS:
+        away = errors(data[name], data[ref], lower=EDGE_ZONE)
         for t, (ec, ep, where) in errors(data[name], data[ref], where=True).items():
             rows.append(dict(run=name, reference=ref, time=t, error_C=ec, error_p_n=ep,
-                             s_error_C=where))
+                             s_error_C=where, error_C_above_edge_zone=away[t][0]))
     return base, rows, stats
 
 
@@ -257,12 +265,14 @@ def report(base, rows, stats, every: float) -> str:
                      f"{st['discharge_wall_time_s']:.1f} |")
     lines += ["", "Switches: changes of a wall node's contact status between accepted steps "
               "(fem.contact_chatter).", "",
-              "| run | against | t (s) | max ΔC | ‖Δp_n‖/‖p_n‖ | within targets |",
-              "|---|---|---|---|---|---|"]
+              f"| run | against | t (s) | max ΔC | ‖Δp_n‖/‖p_n‖ | within targets "
+              f"| max ΔC above s = {EDGE_ZONE:g} m |",
+              "|---|---|---|---|---|---|---|"]
     for r in rows:
         ok = r["error_C"] <= TARGET_C and r["error_p_n"] <= TARGET_P
         lines.append(f"| {r['run']} | {r['reference']} | {r['time']:g} | {r['error_C']:.4f} | "
-                     f"{r['error_p_n']:.4f} | {'yes' if ok else 'no'} |")
+                     f"{r['error_p_n']:.4f} | {'yes' if ok else 'no'} | "
+                     f"{r['error_C_above_edge_zone']:.4f} |")
     lines += ["", "Step error of HHT-α in C: the largest difference of each step pair, where it "
               "lies (arc length s from the outlet edge) and the observed order of the step "
               "error, log2 of the ratio of the two (2 for HHT-α on a smooth solution).", "",
@@ -316,7 +326,8 @@ def main(argv=None) -> int:
     text = report(base, rows, stats, args.every)
     print(text)
     ds = xr.Dataset({k: ("row", [r[k] for r in rows])
-                     for k in ("run", "reference", "time", "error_C", "error_p_n", "s_error_C")})
+                     for k in ("run", "reference", "time", "error_C", "error_p_n", "s_error_C",
+                               "error_C_above_edge_zone")})
     name = ("fem_fixed_schedule" + ("" if args.end_time == 0.14 else f"_to_{args.end_time:g}s")
             + ("" if args.every == 0.01 else f"_every_{args.every:g}s")
             + (f"_sampled_{args.sample:g}s" if args.sample > 0 else "")
