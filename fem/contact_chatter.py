@@ -59,17 +59,23 @@ class ChatterCount:
     def update(self, forces, edge_s: float | None) -> None:
         now = contact_status(forces)
         last, before = self._last, self._before
-        if last is not None:
-            switched = now != last
-            crossed = (now == OPEN) != (last == OPEN)
-            self.counts["switches_open_closed"] += int(np.count_nonzero(crossed))
-            self.counts["switches_stick_slip"] += int(np.count_nonzero(switched & ~crossed))
-            if before is not None:
-                undone = switched & (now == before)
-                back = (last == OPEN) != (before == OPEN)
-                self.counts["reversals_open_closed"] += int(np.count_nonzero(undone & back))
-                self.counts["reversals_stick_slip"] += int(np.count_nonzero(undone & ~back))
-                if edge_s is not None:
-                    self.counts["reversals_at_outlet_edge"] += int(np.count_nonzero(
-                        undone & nearest(forces.s, edge_s)))
         self._before, self._last = last, now
+        if last is None:
+            return
+        switched = now != last
+        if not switched.any():          # most steps: nothing to count
+            return
+        crossed = (now == OPEN) != (last == OPEN)
+        self.counts["switches_open_closed"] += int(np.count_nonzero(crossed))
+        self.counts["switches_stick_slip"] += int(np.count_nonzero(switched & ~crossed))
+        if before is None:
+            return
+        undone = switched & (now == before)
+        if not undone.any():
+            return
+        back = (last == OPEN) != (before == OPEN)
+        self.counts["reversals_open_closed"] += int(np.count_nonzero(undone & back))
+        self.counts["reversals_stick_slip"] += int(np.count_nonzero(undone & ~back))
+        if edge_s is not None:
+            self.counts["reversals_at_outlet_edge"] += int(np.count_nonzero(
+                undone & nearest(forces.s, edge_s)))
