@@ -120,3 +120,29 @@ def test_fixed_schedule_variants_and_the_observed_order_of_the_step_error():
             dict(run="hht_dt/2", reference="hht_dt/4", time=0.1, error_C=0.01, s_error_C=0.2),
             dict(run="explicit", reference="hht_dt/2", time=0.1, error_C=0.5, s_error_C=0.1)]
     assert fixed.step_orders(rows) == [(0.1, 0.04, 0.3, 0.01, 0.2, pytest.approx(2.0))]
+
+
+def test_fixed_schedule_refinement_chain_and_its_refusals(capsys):
+    """``--refine 16`` adds the step pairs down to Δt/16, whose successive observed orders
+    the report's table gives; ``--refine`` other than a power of 2 ≥ 4 and a ``--set`` the
+    scene refuses stop with exit status 2 before any run, naming what is allowed."""
+    from bench.benchmarks import fem_fixed_schedule as fixed
+    assert fixed.step_runs(4) == ["hht", "hht_dt/2", "hht_dt/4"]
+    assert fixed.comparisons(16)[:4] == [("hht", "hht_dt/2"), ("hht_dt/2", "hht_dt/4"),
+                                         ("hht_dt/4", "hht_dt/8"), ("hht_dt/8", "hht_dt/16")]
+    assert fixed.comparisons(4)[2:] == [("explicit", "hht_dt/2"),
+                                        ("explicit", "hht_lumped_dt/2")]
+    chain = fixed.step_runs(16)
+    rows = [dict(run=a, reference=b, time=0.1, error_C=0.08 / 4 ** k, s_error_C=float(k))
+            for k, (a, b) in enumerate(zip(chain, chain[1:]))]
+    (row,) = fixed.step_orders(rows, chain)
+    assert row[:9] == (0.1, 0.08, 0.0, 0.02, 1.0, 0.005, 2.0, 0.00125, 3.0)
+    assert row[9:] == pytest.approx((2.0, 2.0, 2.0))
+    assert fixed.step_orders(rows[:1], chain) == []
+    for argv, word in ((["--refine", "6"], "power of 2"), (["--refine", "2"], "power of 2"),
+                       (["--set", "fem.contact_penalty=-1"], "contact_penalty"),
+                       (["--set", "fem.no_such_key=1"], "no_such_key")):
+        with pytest.raises(SystemExit) as exc:
+            fixed.main(argv)
+        assert exc.value.code == 2
+        assert word in capsys.readouterr().err

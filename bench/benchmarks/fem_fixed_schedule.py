@@ -6,10 +6,11 @@ histories. Here every run of the reference discharge (``scenes/reference_dischar
 ``--end-time``) rezones at the same fixed times (``analysis.rezone_times`` every ``--every``
 seconds) and at no other (``analysis.max_rezonings = 0``: a run whose monitor fires between
 two scheduled rezonings stops there, and is compared up to that time). Runs: HHT-α with the
-scene's Δt, Δt/2 and Δt/4 (consistent mass), HHT-α with Δt/2 and the lumped mass, explicit
-central differences (lumped mass, stable step). Errors at every shared output time: HHT-α
-against HHT-α with half its step (the step error, at Δt and at Δt/2), explicit against each
-HHT-α with Δt/2 (the integrator with and without the mass matrix's difference):
+scene's Δt, Δt/2, Δt/4 and on to Δt/``--refine`` (consistent mass), HHT-α with Δt/2 and the
+lumped mass, explicit central differences (lumped mass, stable step); ``--set key=value``
+overrides the scene for every run. Errors at every shared output time: HHT-α against HHT-α
+with half its step (the step error, at each step but the finest), explicit against each HHT-α
+with Δt/2 (the integrator with and without the mass matrix's difference):
 
 - C = p_n/p_n,static: max |C − C_ref| over the wall above the first hopper element row next to
   the outlet (its second wall point; next to the outlet edge the support vanishes);
@@ -24,7 +25,8 @@ explicit run's steps are clipped to them); ``--every 0`` runs without any rezoni
 stops where its mesh monitor fires). Outputs ``results/benchmarks/fem_fixed_schedule.{nc,md}``
 (suffixed ``_to_<t>s`` for another end time than 0.14 s, ``_every_<Δ>s`` for another interval
 than 0.01 s, ``_sampled_<δ>s`` with ``--sample``, ``_mesh_x<f>`` with ``--mesh-factor``, which
-scales every element count of the scene's mesh).
+scales every element count of the scene's mesh, ``_refined_<k>`` with ``--refine`` other than
+4, ``_<key>_<value>`` for each ``--set``).
 
 ``--meshes 0.5,1,2,4`` adds the mesh study: HHT-α with the scene's Δt on the same schedule, with
 every element count of the scene's mesh scaled by each factor. Reported at each output time:
@@ -38,6 +40,7 @@ interval than 0.01 s).
 
     python -m bench.benchmarks.fem_fixed_schedule [--every 0.01] [--end-time 0.14]
                                                   [--sample 0] [--mesh-factor 1]
+                                                  [--refine 4] [--set KEY=VALUE ...]
                                                   [--meshes 0.5,1,2,4]
 """
 
@@ -62,8 +65,19 @@ from bench.schema import write_text_atomic
 TARGET_C, TARGET_P = 0.02, 0.01
 NEAR_OUTLET_FRACTION = 0.2   # the near-outlet hopper peak: lowest fifth of the hopper's slant
 #                              length (a named choice: it holds the peak on every mesh level)
-COMPARISONS = (("hht", "hht_dt/2"), ("hht_dt/2", "hht_dt/4"), ("explicit", "hht_dt/2"),
-               ("explicit", "hht_lumped_dt/2"))
+
+
+def step_runs(refine: int = 4) -> list[str]:
+    """The HHT-α runs of the step study: the scene's Δt and Δt/2, Δt/4, … Δt/``refine``."""
+    return ["hht"] + [f"hht_dt/{2 ** k}" for k in range(1, int(round(math.log2(refine))) + 1)]
+
+
+def comparisons(refine: int = 4) -> list[tuple[str, str]]:
+    """Each HHT-α run against the one with half its step, then explicit against HHT-α with
+    Δt/2 and the consistent and the lumped mass."""
+    chain = step_runs(refine)
+    return list(zip(chain, chain[1:])) + [("explicit", "hht_dt/2"),
+                                          ("explicit", "hht_lumped_dt/2")]
 
 
 schedule = rezoning_schedule
@@ -121,23 +135,22 @@ def schedule_title(every: float, what: str = "Discharge") -> str:
 
 
 def study(every: float, end_time: float, outdir: Path, sample: float = 0.0,
-          mesh_factor: float = 1.0):
-    base = scenes.load(SCENE)
+          mesh_factor: float = 1.0, refine: int = 4, overrides: list[str] = ()):
+    base = scenes.load(SCENE, list(overrides))
     base = base.with_overrides(end_time_overrides(base, end_time) + ["fem.output_fields=false"]
                                + schedule_overrides(every, end_time)
                                + (scaled_mesh(base, mesh_factor) if mesh_factor != 1 else []))
     base = base.with_overrides(sampled_times(base, sample))
     dt = base.analysis.dt
-    half = base.with_overrides([f"analysis.dt={dt / 2!r}"])
-    runs = {"hht": base, "hht_dt/2": half,
-            "hht_dt/4": base.with_overrides([f"analysis.dt={dt / 4!r}"]),
-            "hht_lumped_dt/2": half.with_overrides(["analysis.mass=lumped"]),
-            "explicit": base.with_overrides(["analysis.integrator=explicit"])}
+    runs = {name: base.with_overrides([f"analysis.dt={dt / 2 ** k!r}"] if k else [])
+            for k, name in enumerate(step_runs(refine))}
+    runs["hht_lumped_dt/2"] = runs["hht_dt/2"].with_overrides(["analysis.mass=lumped"])
+    runs["explicit"] = base.with_overrides(["analysis.integrator=explicit"])
     data, stats = {}, {}
     for name, sc in runs.items():
         data[name], stats[name] = run_once(sc, outdir)
     rows = []
-    for name, ref in COMPARISONS:
+    for name, ref in comparisons(refine):
         away = errors(data[name], data[ref], lower=EDGE_ZONE)
         for t, (ec, ep, where) in errors(data[name], data[ref], where=True).items():
             rows.append(dict(run=name, reference=ref, time=t, error_C=ec, error_p_n=ep,
@@ -170,9 +183,10 @@ def observed_order(q: list[float]) -> float:
     return float(np.log(a / b) / np.log(2.0)) if a > 0 and b > 0 else float("nan")
 
 
-def mesh_study(every: float, end_time: float, outdir: Path, factors: list[float]):
+def mesh_study(every: float, end_time: float, outdir: Path, factors: list[float],
+               overrides: list[str] = ()):
     """HHT-α on each mesh level with the same fixed schedule: rows per (level, time)."""
-    base = scenes.load(SCENE)
+    base = scenes.load(SCENE, list(overrides))
     base = base.with_overrides(end_time_overrides(base, end_time) + ["fem.output_fields=false"]
                                + schedule_overrides(every, end_time))
     data, stats = {}, {}
@@ -229,19 +243,21 @@ def mesh_report(base, rows, stats, every: float, factors: list[float]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def step_orders(rows) -> list[tuple]:
-    """(t, ΔC(Δt, Δt/2), its s, ΔC(Δt/2, Δt/4), its s, observed order log2 of their ratio)
-    at every time both step pairs share (Roache 1998, §5.4, with the differences of successive
-    levels)."""
-    pair = {(r["run"], r["time"]): r for r in rows}
+def step_orders(rows, chain=("hht", "hht_dt/2", "hht_dt/4")) -> list[tuple]:
+    """(t, ΔC of each successive step pair of ``chain`` and its s, …, the observed orders log2
+    of the ratios of successive pairs' ΔC) at every time all the pairs share (Roache 1998,
+    §5.4, with the differences of successive levels); for the default chain
+    (t, ΔC(Δt, Δt/2), its s, ΔC(Δt/2, Δt/4), its s, order)."""
+    pair = {(r["run"], r["reference"], r["time"]): r for r in rows}
     out = []
     for t in sorted({r["time"] for r in rows}):
-        a, b = pair.get(("hht", t)), pair.get(("hht_dt/2", t))
-        if a is None or b is None or a["reference"] != "hht_dt/2":
+        got = [pair.get((a, b, t)) for a, b in zip(chain, chain[1:])]
+        if any(g is None for g in got):
             continue
-        ea, eb = a["error_C"], b["error_C"]
-        order = float(np.log2(ea / eb)) if ea > 0 and eb > 0 else float("nan")
-        out.append((t, ea, a["s_error_C"], eb, b["s_error_C"], order))
+        e = [g["error_C"] for g in got]
+        orders = [float(np.log2(a / b)) if a > 0 and b > 0 else float("nan")
+                  for a, b in zip(e, e[1:])]
+        out.append((t, *(x for g in got for x in (g["error_C"], g["s_error_C"])), *orders))
     return out
 
 
@@ -273,14 +289,23 @@ def report(base, rows, stats, every: float) -> str:
         lines.append(f"| {r['run']} | {r['reference']} | {r['time']:g} | {r['error_C']:.4f} | "
                      f"{r['error_p_n']:.4f} | {'yes' if ok else 'no'} | "
                      f"{r['error_C_above_edge_zone']:.4f} |")
+    chain = [r for r in dict.fromkeys(x for r in rows for x in (r["run"], r["reference"]))
+             if r.startswith("hht") and "lumped" not in r]
+    steps = ["Δt"] + [f"Δt/{name.split('/')[1]}" for name in chain[1:]]
+    pairs = [f"{a} vs {b}" for a, b in zip(steps, steps[1:])]
     lines += ["", "Step error of HHT-α in C: the largest difference of each step pair, where it "
               "lies (arc length s from the outlet edge) and the observed order of the step "
-              "error, log2 of the ratio of the two (2 for HHT-α on a smooth solution).", "",
-              "| t (s) | ΔC Δt vs Δt/2 | at s (m) | ΔC Δt/2 vs Δt/4 | at s (m) "
-              "| observed order |",
-              "|---|---|---|---|---|---|"]
-    for t, ea, sa, eb, sb, order in step_orders(rows):
-        lines.append(f"| {t:g} | {ea:.4f} | {sa:.3f} | {eb:.4f} | {sb:.3f} | {order:.2f} |")
+              "error, log2 of the ratio of successive pairs' differences (2 for HHT-α on a "
+              "smooth solution).", "",
+              "| t (s) | " + " | ".join(f"ΔC {p} | at s (m)" for p in pairs) + " | "
+              + " | ".join(f"observed order ({a}, {c})" for a, c in zip(steps, steps[2:]))
+              + " |", "|---" * (3 * len(pairs)) + "|"]
+    for row in step_orders(rows, chain):
+        t, rest = row[0], row[1:]
+        diffs, orders = rest[:2 * len(pairs)], rest[2 * len(pairs):]
+        lines.append(f"| {t:g} | " + " | ".join(
+            f"{diffs[2 * i]:.4f} | {diffs[2 * i + 1]:.3f}" for i in range(len(pairs)))
+            + " | " + " | ".join(f"{o:.2f}" for o in orders) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -292,6 +317,11 @@ def main(argv=None) -> int:
                     help="add output times every SAMPLE s (0: the scene's output times)")
     ap.add_argument("--mesh-factor", type=float, default=1.0,
                     help="scale every element count of the scene's mesh (step study)")
+    ap.add_argument("--refine", type=int, default=4,
+                    help="finest HHT-α step of the step study, Δt/REFINE (a power of 2, ≥ 4)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="scene override for every run (repeatable), e.g. "
+                         "fem.contact_penalty=300")
     ap.add_argument("--meshes", default="",
                     help="mesh factors of the mesh study, comma-separated (e.g. 0.5,1,2,4); "
                          "empty: the step and integrator study")
@@ -303,6 +333,13 @@ def main(argv=None) -> int:
         ap.error(f"--end-time {args.end_time:g}: allowed > 0 s")
     if args.mesh_factor <= 0:
         ap.error(f"--mesh-factor {args.mesh_factor:g}: allowed > 0")
+    if args.refine < 4 or args.refine & (args.refine - 1):
+        ap.error(f"--refine {args.refine}: allowed a power of 2, ≥ 4")
+    try:
+        scenes.load(SCENE, args.set)
+    except scenes.SceneError as exc:
+        ap.error(f"--set: {exc}")
+    suffix = "".join(f"_{o.replace('=', '_')}" for o in args.set)
     if args.meshes:
         try:
             factors = sorted(float(f) for f in args.meshes.split(","))
@@ -311,18 +348,19 @@ def main(argv=None) -> int:
         if len(factors) < 2 or min(factors) <= 0:
             ap.error(f"--meshes {args.meshes!r}: at least two positive factors")
         with tempfile.TemporaryDirectory() as tmp:
-            base, rows, stats = mesh_study(args.every, args.end_time, Path(tmp), factors)
+            base, rows, stats = mesh_study(args.every, args.end_time, Path(tmp), factors,
+                                           args.set)
         text = mesh_report(base, rows, stats, args.every, factors)
         print(text)
         ds = xr.Dataset({k: ("row", [r[k] for r in rows]) for k in rows[0]} if rows else {})
         name = "fem_fixed_schedule_meshes" + ("" if args.every == 0.01 else
-                                              f"_every_{args.every:g}s")
+                                              f"_every_{args.every:g}s") + suffix
         archive(ds, name, "FE discharge mesh study on a fixed schedule")
         write_text_atomic(RESULTS / f"{name}.md", text)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         base, rows, stats = study(args.every, args.end_time, Path(tmp), args.sample,
-                                  args.mesh_factor)
+                                  args.mesh_factor, args.refine, args.set)
     text = report(base, rows, stats, args.every)
     print(text)
     ds = xr.Dataset({k: ("row", [r[k] for r in rows])
@@ -331,7 +369,8 @@ def main(argv=None) -> int:
     name = ("fem_fixed_schedule" + ("" if args.end_time == 0.14 else f"_to_{args.end_time:g}s")
             + ("" if args.every == 0.01 else f"_every_{args.every:g}s")
             + (f"_sampled_{args.sample:g}s" if args.sample > 0 else "")
-            + ("" if args.mesh_factor == 1 else f"_mesh_x{args.mesh_factor:g}"))
+            + ("" if args.mesh_factor == 1 else f"_mesh_x{args.mesh_factor:g}")
+            + ("" if args.refine == 4 else f"_refined_{args.refine}") + suffix)
     archive(ds, name, "FE discharge on a fixed rezoning schedule")
     write_text_atomic(RESULTS / f"{name}.md", text)
     return 0
