@@ -149,6 +149,11 @@ class Fem:
                                     "whatever its pressure (ABAQUS's penalty friction; "
                                     "fem/contact.py); 0 = a spring from the grain's shear "
                                     "modulus", unit="m", lo=0)
+    contact_damping: float = _key(0.0, "normal viscous contact damping of a discharge as a "
+                                  "fraction B of critical: each wall node in contact gets a "
+                                  "dashpot 2B√(m k_N) on the wall normal (ABAQUS's *CONTACT "
+                                  "DAMPING, critical damping fraction; fem/contact_damping.py); "
+                                  "0 = none", lo=0, hi=1, hi_open=True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -487,6 +492,11 @@ def _cross_checks(sc: Scene) -> None:
         if a.dt > a.end_time:
             raise SceneError(f"[analysis] dt = {a.dt:g} s is larger than end_time = "
                              f"{a.end_time:g} s")
+        if sc.fem.contact_damping > 0 and a.integrator != "hht":
+            raise SceneError(f"[fem] contact_damping = {sc.fem.contact_damping:g} needs "
+                             "[analysis] integrator = \"hht\": central differences would take "
+                             "the dashpot explicitly beside their implicit wall springs, which "
+                             "diverges (fem/contact_damping.py)")
     if not sc.sources.run:
         raise SceneError("[sources] run is empty: name at least one source")
 

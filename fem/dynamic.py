@@ -55,6 +55,7 @@ import numpy as np
 
 from fem.contact import p_wave_modulus
 from fem.contact_chatter import ChatterCount, outlet_edge_s
+from fem.contact_damping import WallDashpot
 from fem.elastic import elastic_stress, shear_bulk
 from fem.implicit_contact import CONTACT_BETA, CONTACT_GAMMA, WallSprings
 from fem.mass import consistent_mass, lumped_mass
@@ -395,7 +396,8 @@ class _EnergyAccount:
     Every term is computed on its own: ΔK from the velocities, ΔU_e and the plastic dissipation
     D from the law's states (:meth:`DischargeSystem.plastic_work`), the works trapezoidal from
     the nodal forces, W = Σ ½ (f_n + f_{n+1})·Δu. Balance:
-    ΔK + ΔU_e + D = W_gravity + W_contact − W_damping − E_numerical, so E_numerical collects
+    ΔK + ΔU_e + D = W_gravity + W_contact − W_damping − E_numerical (W_damping: the mass-proportional
+    damping and the contact dashpot, :mod:`fem.contact_damping`), so E_numerical collects
     the integrator's dissipation and any error of the internal forces. The work of the
     internal forces W_int is recorded beside it (W_int − ΔU_e − D checks the internal forces
     against the states). An element that passes the outlet takes its kinetic and stored
@@ -479,6 +481,12 @@ def _contact_stiffness(model) -> np.ndarray:
     return out
 
 
+def wall_dashpot(scene, model, mass) -> WallDashpot | None:
+    """The scene's contact damping (``fem.contact_damping``) on this mesh and mass, or None."""
+    fraction = scene.fem.contact_damping
+    return WallDashpot(model, mass, fraction) if fraction > 0 else None
+
+
 def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: float,
                 stats: dict, matrix: IterationMatrix | None = None):
     """The step generator the scene asks for, from ``start``: HHT-α with the scene's step as its
@@ -487,6 +495,7 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
     or central differences with the critical step of the current mesh and contact springs."""
     an, fem, model = scene.analysis, scene.fem, system.model
     outputs = sorted(set(float(t) for t in (*an.output_times, *an.rezone_times)))
+    dashpot = wall_dashpot(scene, model, mass)
     if an.integrator == "explicit":
         wave_speed = math.sqrt(p_wave_modulus(scene.solid.young, scene.solid.poisson)
                                / scene.solid.density)
@@ -511,7 +520,7 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
                           dt_min=0.0 if an.adaptive else an.dt / 2 ** fem.max_cutbacks)
     return hht_steps(system, mass, start, an.end_time, alpha=an.alpha, control=control,
                      reference_force=float(np.linalg.norm(model.f_gravity[model.free_dofs])),
-                     damping=an.damping, stop_times=outputs, matrix=matrix)
+                     damping=an.damping, stop_times=outputs, matrix=matrix, dashpot=dashpot)
 
 
 class _Phase:
@@ -532,7 +541,8 @@ class _Phase:
         self.system.set_passed(passed)
         self.mass = discharge_mass(model, self.mass_kind, passed)
         self.kin = initial_kinematics(self.system, self.mass, u0, state0, t0, v0=v0,
-                                      damping=an.damping)
+                                      damping=an.damping,
+                                      dashpot=wall_dashpot(scene, model, self.mass))
         if zero_acceleration:
             self.kin = replace(self.kin, a=np.zeros_like(self.kin.a))
         self.energy = _EnergyAccount(self.system, self.kin, self.mass)

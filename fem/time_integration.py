@@ -2,7 +2,10 @@
 
 ``R(u, t)`` is the static residual of the model (internal + contact − external forces), so a
 static solver's callback drives the dynamics unchanged; ``C = damping · M`` is optional
-mass-proportional damping. Both integrators are generators: they yield a :class:`Kinematics`
+mass-proportional damping, to which HHT-α adds a ``dashpot``'s C_d(state) if given (the wall's
+contact damping, :class:`fem.contact_damping.WallDashpot`: ``matrix(state)`` and
+``force(state, v)`` = C_d v), taken at the state a step starts from and held through the
+step. Both integrators are generators: they yield a :class:`Kinematics`
 (the accepted state) and a :class:`StepInfo` after every accepted step, and the caller decides
 what to write and when to stop. Path-dependent state at quadrature points is an opaque object
 passed in and out of the callbacks and replaced only when a step is accepted.
@@ -267,15 +270,19 @@ def _free_mask(n: int, fixed) -> np.ndarray:
 
 
 def initial_kinematics(system: DynamicSystem, mass, u0: np.ndarray, state0: Any, t0: float = 0.0,
-                       v0: np.ndarray | None = None, damping: float = 0.0) -> Kinematics:
+                       v0: np.ndarray | None = None, damping: float = 0.0,
+                       dashpot=None) -> Kinematics:
     """The starting state: R(u0, t0), the state evaluated there from ``state0``, and the
-    acceleration that satisfies M a0 = −R0 − C v0."""
+    acceleration that satisfies M a0 = −R0 − C v0 (C with the ``dashpot``'s C_d there)."""
     u0 = np.asarray(u0, float)
     v0 = np.zeros_like(u0) if v0 is None else np.asarray(v0, float)
     r0, trial0 = system.residual(u0, t0, state0)
     free = _free_mask(u0.size, system.fixed)
     a0 = np.zeros_like(u0)
-    rhs = -(r0 + damping * apply_mass(mass, v0))[free]
+    cv = damping * apply_mass(mass, v0)
+    if dashpot is not None:
+        cv = cv + dashpot.force(trial0, v0)
+    rhs = -(r0 + cv)[free]
     if np.ndim(mass) == 1:
         a0[free] = rhs / mass[free]
     else:
@@ -395,14 +402,20 @@ class IterationMatrix:
 
 def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HHTParameters,
                  ctl: StepControl, damping: float, free: np.ndarray,
-                 reference_force: float, matrix: IterationMatrix) -> _Attempt:
+                 reference_force: float, matrix: IterationMatrix, dashpot=None) -> _Attempt:
     """One HHT-α step of size ``dt`` by Newton's method (HHT 1977, eqs (5)–(6)); ``matrix``
-    assembles the iteration matrix (kept across the steps of :func:`hht_steps`)."""
+    assembles the iteration matrix (kept across the steps of :func:`hht_steps`); the
+    ``dashpot``'s C_d of the step's start adds to C."""
     a_, b_, g_ = p.alpha, p.beta, p.gamma
     t1 = prev.t + dt
     un, vn, an = prev.u, prev.v, prev.a
     base = un + dt * vn + dt * dt * (0.5 - b_) * an        # u_{n+1} = base + β Δt² a_{n+1}
-    old = -a_ * (prev.residual + damping * apply_mass(mass, vn))
+    c_d = None if dashpot is None else dashpot.matrix(prev.state)
+
+    def damping_force(v):
+        f = damping * apply_mass(mass, v)
+        return f if c_d is None else f + c_d @ v
+    old = -a_ * (prev.residual + damping_force(vn))
 
     def kin_of(u):
         a = (u - base) / (b_ * dt * dt)
@@ -411,7 +424,7 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
 
     def dynamic_residual(u, r):
         a, v = kin_of(u)
-        g = apply_mass(mass, a) + (1.0 + a_) * (r + damping * apply_mass(mass, v)) + old
+        g = apply_mass(mass, a) + (1.0 + a_) * (r + damping_force(v)) + old
         return g, a, v
 
     def evaluate(u_try, tangent):
@@ -455,6 +468,8 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
     predictor[~free] = un[~free]
     scale = max(reference_force, 1e-300)
     c_mass = 1.0 / (b_ * dt * dt) + (1.0 + a_) * damping * g_ / (b_ * dt)
+    c_d_free = None if c_d is None or not c_d.nnz else \
+        (1.0 + a_) * g_ / (b_ * dt) * sp.csc_matrix(c_d)[free][:, free]
     try:
         start, _ = admissible_update(un, predictor - un)   # halved towards u_n if inadmissible
         if start is None:
@@ -465,6 +480,8 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
             if norm <= ctl.tolerance:
                 break
             jac = matrix(mass, k, c_mass, 1.0 + a_, free)
+            if c_d_free is not None:
+                jac = jac + c_d_free
             du = np.zeros_like(u)
             try:
                 du[free] = -OrderedFactor(jac).solve(g[free])
@@ -508,7 +525,7 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
             it = ctl.max_iterations + 1
         du_e = u - un
         work = prev.work_residual + 0.5 * float((prev.residual + r) @ du_e)
-        cv = damping * apply_mass(mass, 0.5 * (v + vn))
+        cv = damping_force(0.5 * (v + vn))
         kin = Kinematics(t1, u, v, a, r, trial, work, prev.work_damping + float(cv @ du_e))
         return _Attempt(True, kin, it - 1, norm)
     except StepFailure as exc:  # raised by a model outside the guarded evaluations
@@ -526,14 +543,15 @@ def _zx_error(p: HHTParameters, dt: float, prev: Kinematics, new: Kinematics,
 def hht_steps(system: DynamicSystem, mass, start: Kinematics, t_end: float, *,
               alpha: float = -0.2, control: StepControl, reference_force: float,
               damping: float = 0.0, stop_times: Sequence[float] = (),
-              matrix: IterationMatrix | None = None) -> Iterator[tuple[Kinematics, StepInfo]]:
+              matrix: IterationMatrix | None = None, dashpot=None
+              ) -> Iterator[tuple[Kinematics, StepInfo]]:
     """Integrate from ``start`` to ``t_end`` with HHT-α, landing exactly on ``stop_times``.
 
     ``mass`` is a sparse matrix (consistent) or a vector (lumped); ``reference_force`` scales
     the Newton tolerance (e.g. ‖f_gravity‖). Raises :class:`IntegrationError` when a step fails
     ``control.max_cutbacks`` times in a row or would fall below ``control.smallest_step``.
     ``matrix`` keeps the iteration matrix's structure across calls (a restart on the same
-    mesh); default a new one.
+    mesh); default a new one. ``dashpot``: the module docstring's C_d.
     """
     p = HHTParameters.from_alpha(alpha)
     free = _free_mask(start.u.size, system.fixed)
@@ -546,7 +564,7 @@ def hht_steps(system: DynamicSystem, mass, start: Kinematics, t_end: float, *,
         while True:
             h = _clip_to_target(prev.t, dt, target)
             att = _hht_attempt(system, mass, prev, h, p, control, damping, free, reference_force,
-                               matrix)
+                               matrix, dashpot)
             iterations += att.iterations
             if not att.ok:
                 cutbacks += 1

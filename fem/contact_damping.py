@@ -1,0 +1,73 @@
+"""Viscous contact damping on the wall normal: a dashpot beside each node's penalty spring.
+
+The penalty spring k_N = ε_N A of a wall node in contact (:mod:`fem.contact`) and the node's
+mass m form an oscillator of frequency √(k_N/m) that the grain model does not damp; HHT-α's
+numerical dissipation removes it at a step of ωΔt ≳ 1 but not at the small steps of a step
+study, and central differences never do. Contact damping adds to each node in contact a
+normal force opposing its normal velocity, 2B√(m k_N) times that velocity, B a fraction of
+critical damping (ABAQUS Keywords Reference, *CONTACT DAMPING, DEFINITION = CRITICAL DAMPING
+FRACTION: "used to damp oscillations when using penalty ... contact", constant while the
+surfaces are in contact and zero otherwise; ABAQUS/Explicit applies B = 0.03 to penalty contact
+by default). The wall is rigid and at rest, so the relative velocity is the node's.
+
+Here f_d = c (n·v) n on each slave node with c = 2B√(m k_N), n the wall normal of its dominant
+pair and m its row-sum (lumped) mass, on the nodes in contact at the start of the step (the
+committed state), held through the step: f_d = C_w v is linear in v within a step, and
+C_w = Σ c n nᵀ is symmetric positive semi-definite, so it only dissipates. Its work enters the
+energy account with the mass-proportional damping's. It acts on the normal only (ABAQUS's
+tangent fraction 0); p_n, the wall pressure of the outputs, is the penalty spring's.
+
+Central differences do not take it (the scene refuses the combination): their damping forces
+come from the mid-step velocity predictor, explicitly, beside the wall springs that are
+integrated implicitly (:mod:`fem.implicit_contact`), so the step does not resolve √(k_N/m).
+With B = 0.2 the reference discharge diverged that way (its energy balance gained 90 J by
+0.06 s), also with the dashpot's exact decay over a step as its coefficient.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+
+def critical_coefficient(fraction: float, mass: np.ndarray, stiffness: np.ndarray
+                         ) -> np.ndarray:
+    """c = 2B√(m k) of each node (ABAQUS *CONTACT DAMPING, critical damping fraction B)."""
+    return 2.0 * fraction * np.sqrt(np.asarray(mass) * np.asarray(stiffness))
+
+
+class WallDashpot:
+    """C_w of a mesh's wall nodes (module docstring) for the contact damping ``fraction`` B,
+    from the model's slave nodes, tributary areas and penalty and the ``mass`` (a lumped
+    vector, or the consistent matrix whose row sums are the lumped mass)."""
+
+    def __init__(self, model, mass, fraction: float):
+        row = np.asarray(mass.sum(axis=1)).ravel() if sp.issparse(mass) else np.asarray(mass)
+        self.dofs = model.slave_dofs
+        self.coefficient = critical_coefficient(fraction, row[self.dofs[:, 0]],
+                                                model.wall.penalty * model.slave_area)
+        self.ndofs = row.size
+        self._rows = np.repeat(self.dofs, 2, axis=1).ravel()    # (r r z z) of each node's block
+        self._cols = np.tile(self.dofs, (1, 2)).ravel()         # (r z r z)
+
+    def _active(self, state) -> tuple[np.ndarray, np.ndarray]:
+        forces = state["forces"]
+        return np.where(forces.active, self.coefficient, 0.0), forces.normal
+
+    def matrix(self, state) -> sp.csr_matrix:
+        """C_w (ndofs × ndofs) of the nodes in contact in ``state``."""
+        c, n = self._active(state)
+        blocks = c[:, None, None] * n[:, :, None] * n[:, None, :]
+        mat = sp.csr_matrix((blocks.ravel(), (self._rows, self._cols)),
+                            shape=(self.ndofs, self.ndofs))
+        mat.eliminate_zeros()
+        return mat
+
+    def force(self, state, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """C_w v, the dashpot forces (a dof vector, into ``out`` if given)."""
+        c, n = self._active(state)
+        f = np.zeros(self.ndofs) if out is None else out
+        if out is not None:
+            f[...] = 0.0
+        f[self.dofs] = (c * np.einsum("nk,nk->n", v[self.dofs], n))[:, None] * n
+        return f
