@@ -20,8 +20,9 @@ tangent fraction 0); p_n, the wall pressure of the outputs, is the penalty sprin
 Central differences do not take it (the scene refuses the combination): their damping forces
 come from the mid-step velocity predictor, explicitly, beside the wall springs that are
 integrated implicitly (:mod:`fem.implicit_contact`), so the step does not resolve √(k_N/m).
-With B = 0.2 the reference discharge diverged that way (its energy balance gained 90 J by
-0.06 s), also with the dashpot's exact decay over a step as its coefficient.
+With B = 0.2 the reference discharge diverged that way (an element inverted at 0.088 s; with
+the dashpot's exact decay over a step, (m/h)(1 − e^{−c h/m}), as its coefficient the energy
+balance gained 90 J by 0.06 s).
 """
 
 from __future__ import annotations
