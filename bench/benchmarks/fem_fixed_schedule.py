@@ -265,7 +265,7 @@ def step_orders(rows, chain=("hht", "hht_dt/2", "hht_dt/4")) -> list[tuple]:
     return out
 
 
-def report(base, rows, stats, every: float) -> str:
+def report(base, rows, stats, every: float, refine: int = 4) -> str:
     how = (f"rezoned at {len(base.analysis.rezone_times)} fixed times (every {every:g} s) and no "
            "others" if every > 0 else "without rezoning (each run stops where its mesh monitor "
            "fires)")
@@ -293,8 +293,7 @@ def report(base, rows, stats, every: float) -> str:
         lines.append(f"| {r['run']} | {r['reference']} | {r['time']:g} | {r['error_C']:.4f} | "
                      f"{r['error_p_n']:.4f} | {'yes' if ok else 'no'} | "
                      f"{r['error_C_above_edge_zone']:.4f} |")
-    chain = [r for r in dict.fromkeys(x for r in rows for x in (r["run"], r["reference"]))
-             if r.startswith("hht") and "lumped" not in r]
+    chain = step_runs(refine)
     steps = ["Δt"] + [f"Δt/{name.split('/')[1]}" for name in chain[1:]]
     pairs = [f"{a} vs {b}" for a, b in zip(steps, steps[1:])]
     lines += ["", "Step error of HHT-α in C: the largest difference of each step pair, where it "
@@ -365,7 +364,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         base, rows, stats = study(args.every, args.end_time, Path(tmp), args.sample,
                                   args.mesh_factor, args.refine, args.set)
-    text = report(base, rows, stats, args.every)
+    text = report(base, rows, stats, args.every, args.refine)
     print(text)
     ds = xr.Dataset({k: ("row", [r[k] for r in rows])
                      for k in ("run", "reference", "time", "error_C", "error_p_n", "s_error_C",
