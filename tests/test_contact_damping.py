@@ -139,7 +139,8 @@ def test_the_contact_damping_brings_the_small_steps_together():
     rezoning: without damping C differs by up to 0.052 at the wall points next to the outlet
     edge (the penalty springs' undamped oscillation, resolved at these steps); with ABAQUS's
     default B = 0.03 by 0.0034 (measured). The step study's target, 0.02, is the bound; the
-    run without damping must miss it, or the case shows nothing."""
+    run without damping must miss it, or the case shows nothing. The dashpot's work is in the
+    energy account's damping term (0.0045 J here), and only with it."""
     from bench.benchmarks.fem_discharge import SCENE, run_once
     from bench.benchmarks.fem_fixed_schedule import errors
     base = scenes.load(SCENE, ["analysis.end_time=0.02", "analysis.output_times=[0.01, 0.02]",
@@ -151,5 +152,7 @@ def test_the_contact_damping_brings_the_small_steps_together():
                                                 f"fem.contact_damping={xi}"]), Path(tmp))[0]
                   for k in (8, 16)]
             worst[xi] = max(e[0] for e in errors(*ds).values())
+            dissipated = [float(d.energy_damping_dissipation[-1]) for d in ds]
+            assert all(w > 0 if xi else w == 0 for w in dissipated)
     assert worst[0.0] > 0.02
     assert worst[0.03] < 0.02
