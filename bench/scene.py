@@ -492,11 +492,6 @@ def _cross_checks(sc: Scene) -> None:
         if a.dt > a.end_time:
             raise SceneError(f"[analysis] dt = {a.dt:g} s is larger than end_time = "
                              f"{a.end_time:g} s")
-        if sc.fem.contact_damping > 0 and a.integrator != "hht":
-            raise SceneError(f"[fem] contact_damping = {sc.fem.contact_damping:g} needs "
-                             "[analysis] integrator = \"hht\": central differences would take "
-                             "the dashpot explicitly beside their implicit wall springs, which "
-                             "diverges (fem/contact_damping.py)")
     if not sc.sources.run:
         raise SceneError("[sources] run is empty: name at least one source")
 

@@ -265,17 +265,19 @@ class RigidWall:
             shape = (ns, len(self.parts))
             self._scratch[ns] = dict(pair=_pair_buffers(shape), pairs=np.empty(shape, bool),
                                      nodes=np.empty(ns, bool), flat=np.empty(ns, np.int64),
-                                     index=np.arange(ns) * shape[1])
+                                     index=np.arange(ns) * shape[1],
+                                     no_damp=np.zeros((ns, 2, 2)), no_start=np.zeros((ns, 2)))
         return self._scratch[ns]
 
     def implicit_positions(self, x_ref: np.ndarray, p: np.ndarray, s_ref: np.ndarray,
                            anchor: np.ndarray, area: np.ndarray, c: np.ndarray,
-                           tolerance: float, iterations: int, out: np.ndarray | None = None
+                           tolerance: float, iterations: int, out: np.ndarray | None = None,
+                           damp: np.ndarray | None = None, start: np.ndarray | None = None
                            ) -> tuple[np.ndarray, int, float]:
         """Displacements u (ns, 2) of the slave nodes with u = p + c ⊙ f(u), f the contact
         force of :meth:`evaluate` with the :meth:`switches` of the predictor p held
         (:mod:`fem.implicit_contact`): (u, most Newton iterations, largest final residual in
-        m). Node by node in the compiled loop of
+        m); with ``damp`` D (ns, 2, 2) and ``start`` u_s, f(u) − D (u − u_s) (a dashpot). Node by node in the compiled loop of
         :mod:`fem.contact_kernel` on the numba backend (u into ``out`` if given), else all
         nodes together by :func:`fem.implicit_contact.implicit_contact_positions`, its
         reference."""
@@ -287,16 +289,20 @@ class RigidWall:
             def evaluate(u):
                 cf = self.evaluate_numpy(x_ref, u, s_ref, anchor, area, switches)
                 return cf.force, cf.stiffness
-            return implicit_contact_positions(evaluate, p, c, tolerance, iterations)
+            return implicit_contact_positions(evaluate, p, c, tolerance, iterations, damp,
+                                              start)
         from fem.contact_kernel import implicit_positions
         tmp = self._temporaries(s_ref.shape[0])
         u = np.empty((s_ref.shape[0], 2)) if out is None else out
         cc = np.ascontiguousarray
         ranges, law = self._kernel_arguments()
+        if damp is None:
+            damp, start = tmp["no_damp"], tmp["no_start"]
         most, worst = implicit_positions(
             cc(p, float), cc(c, float), float(tolerance), int(iterations), cc(x_ref, float),
             cc(s_ref, float), cc(anchor, float), cc(area, float), self.vertices, self.normal,
-            self.direction, self.length, *ranges, *law, *tmp["pair"], u)
+            self.direction, self.length, *ranges, *law, *tmp["pair"], cc(damp, float),
+            cc(start, float), u)
         return u, int(most), float(worst)
 
     def _forces(self, position, gap, normal_force, tangential, anchor, candidate, active,

@@ -17,12 +17,13 @@ C_w = Σ c n nᵀ is symmetric positive semi-definite, so it only dissipates. It
 energy account with the mass-proportional damping's. It acts on the normal only (ABAQUS's
 tangent fraction 0); p_n, the wall pressure of the outputs, is the penalty spring's.
 
-Central differences do not take it (the scene refuses the combination): their damping forces
-come from the mid-step velocity predictor, explicitly, beside the wall springs that are
-integrated implicitly (:mod:`fem.implicit_contact`), so the step does not resolve √(k_N/m).
-With B = 0.2 the reference discharge diverged that way (an element inverted at 0.088 s; with
-the dashpot's exact decay over a step, (m/h)(1 − e^{−c h/m}), as its coefficient the energy
-balance gained 90 J by 0.06 s).
+Central differences take it with the wall springs, in their implicit part
+(:mod:`fem.implicit_contact`): f_I = f_c(u_{n+1}) − C_w (u_{n+1} − u_n)/h, on the step's
+backward difference, so that each node's update stays one 2 × 2 Newton and the dashpot needs no
+step of its own. Taken explicitly on the mid-step velocity, beside springs whose √(k_N/m) the
+step does not resolve, it diverged: with B = 0.2 an element of the reference discharge inverted
+at 0.088 s (and with the dashpot's exact decay over a step, (m/h)(1 − e^{−c h/m}), as its
+coefficient the energy balance gained 90 J by 0.06 s).
 """
 
 from __future__ import annotations
@@ -55,11 +56,14 @@ class WallDashpot:
         forces = state["forces"]
         return np.where(forces.active, self.coefficient, 0.0), forces.normal
 
+    def blocks(self, state) -> np.ndarray:
+        """c n nᵀ (ns, 2, 2) of each slave node in contact in ``state`` (0 for the others)."""
+        c, n = self._active(state)
+        return c[:, None, None] * n[:, :, None] * n[:, None, :]
+
     def matrix(self, state) -> sp.csr_matrix:
         """C_w (ndofs × ndofs) of the nodes in contact in ``state``."""
-        c, n = self._active(state)
-        blocks = c[:, None, None] * n[:, :, None] * n[:, None, :]
-        mat = sp.csr_matrix((blocks.ravel(), (self._rows, self._cols)),
+        mat = sp.csr_matrix((self.blocks(state).ravel(), (self._rows, self._cols)),
                             shape=(self.ndofs, self.ndofs))
         mat.eliminate_zeros()
         return mat

@@ -115,9 +115,10 @@ def implicit_positions(p, c, tolerance, iterations, x_ref, s_ref, anchor, area, 
                        normal, direction, length, lo, hi, scale, free_start, closed_gap,
                        penalty, tangential_penalty, friction, slip_length, edge_allowance,
                        pair_gap, normal_force, tangential, new_anchor, pair_candidate,
-                       pair_edge, pair_active, slipping, u):
-    """u (ns, 2) with u = p + c ⊙ f(u), node by node by Newton's method with the contact
-    tangent, each node's candidate segments and edge flags those at p
+                       pair_edge, pair_active, slipping, damp, start, u):
+    """u (ns, 2) with u = p + c ⊙ (f(u) − D (u − u_s)), node by node by Newton's method with
+    the contact tangent, each node's candidate segments and edge flags those at p, D = ``damp``
+    (ns, 2, 2) and u_s = ``start`` (ns, 2) a linear dashpot's (zeros: none)
     (:func:`fem.implicit_contact.implicit_contact_positions`, the reference, iterates all
     nodes together); returns (most iterations of a node, largest final residual)."""
     most, worst = 0, 0.0
@@ -130,14 +131,15 @@ def implicit_positions(p, c, tolerance, iterations, x_ref, s_ref, anchor, area, 
                 lo, hi, scale, free_start, closed_gap, penalty, tangential_penalty, friction,
                 slip_length, edge_allowance, k == 0, k > 0, pair_gap, normal_force,
                 tangential, new_anchor, pair_candidate, pair_edge, pair_active, slipping)
-            g0 = u0 - p[i, 0] - c[i, 0] * f0
-            g1 = u1 - p[i, 1] - c[i, 1] * f1
+            d0, d1 = u0 - start[i, 0], u1 - start[i, 1]
+            g0 = u0 - p[i, 0] - c[i, 0] * (f0 - (damp[i, 0, 0] * d0 + damp[i, 0, 1] * d1))
+            g1 = u1 - p[i, 1] - c[i, 1] * (f1 - (damp[i, 1, 0] * d0 + damp[i, 1, 1] * d1))
             g_max = max(abs(g0), abs(g1))
             if g_max <= tolerance or not np.isfinite(g_max) or k == iterations:
                 most = max(most, k)
                 break
-            a00, a01 = 1.0 + c[i, 0] * k00, c[i, 0] * k01
-            a10, a11 = c[i, 1] * k10, 1.0 + c[i, 1] * k11
+            a00, a01 = 1.0 + c[i, 0] * (k00 + damp[i, 0, 0]), c[i, 0] * (k01 + damp[i, 0, 1])
+            a10, a11 = c[i, 1] * (k10 + damp[i, 1, 0]), 1.0 + c[i, 1] * (k11 + damp[i, 1, 1])
             det = a00 * a11 - a01 * a10
             u0 -= (a11 * g0 - a01 * g1) / det
             u1 -= (a00 * g1 - a10 * g0) / det

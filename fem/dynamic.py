@@ -499,7 +499,7 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
     if an.integrator == "explicit":
         wave_speed = math.sqrt(p_wave_modulus(scene.solid.young, scene.solid.poisson)
                                / scene.solid.density)
-        springs = WallSprings(system) if EXPLICIT_CONTACT == "implicit" else None
+        springs = WallSprings(system, dashpot) if EXPLICIT_CONTACT == "implicit" else None
         k_contact = None if springs else _contact_stiffness(model)
 
         def critical(kin):

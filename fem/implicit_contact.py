@@ -61,10 +61,13 @@ class ContactUpdateError(StepFailure):
 
 def implicit_contact_positions(evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
                                p: np.ndarray, c: np.ndarray, tolerance: float,
-                               iterations: int = CONTACT_ITERATIONS
+                               iterations: int = CONTACT_ITERATIONS,
+                               damp: np.ndarray | None = None, start: np.ndarray | None = None
                                ) -> tuple[np.ndarray, int, float]:
     """Displacements u (ns, 2) of the slave nodes with u = p + c ⊙ f(u), all nodes together:
-    (u, Newton iterations, largest final residual in m).
+    (u, Newton iterations, largest final residual in m); with ``damp`` D (ns, 2, 2) and
+    ``start`` u_s (ns, 2), f(u) − D (u − u_s) in place of f(u) (a linear dashpot on the
+    backward difference of the step, D = C_d/h).
 
     ``evaluate(u)`` returns the contact force f (ns, 2) and its stiffness K = −∂f/∂u
     (ns, 2, 2); ``c`` (ns, 2) is β_c h² over each dof's mass (0 for a fixed dof, which then
@@ -76,6 +79,9 @@ def implicit_contact_positions(evaluate: Callable[[np.ndarray], tuple[np.ndarray
     eye = np.eye(2)
     for k in range(iterations + 1):
         force, stiffness = evaluate(u)
+        if damp is not None:
+            force = force - np.einsum("nij,nj->ni", damp, u - start)
+            stiffness = stiffness + damp
         g = u - p - c * force
         worst = float(np.max(np.abs(g))) if g.size else 0.0
         if not worst > tolerance or k == iterations:   # converged, not finite, or the last
@@ -89,23 +95,29 @@ class WallSprings:
     """The rigid wall's contact forces of a :class:`fem.dynamic.DischargeSystem` as the
     implicit part of central differences (:class:`fem.time_integration.ImplicitPart`)."""
 
-    def __init__(self, system):
+    def __init__(self, system, dashpot=None):
         self.system = system
+        self.dashpot = dashpot      # a fem.contact_damping.WallDashpot, or None
         n = system.model.slave_dofs.shape
         self._p, self._c, self._u = np.empty(n), np.empty(n), np.empty(n)   # slave dofs
 
     def solve(self, p: np.ndarray, t: float, state, c: np.ndarray,
-              out: np.ndarray | None = None) -> np.ndarray:
+              out: np.ndarray | None = None, start: np.ndarray | None = None,
+              step: float = 0.0) -> np.ndarray:
         system = self.system
         model = system.model
         model.wall.set_part_scale("outlet", system.opening(t))
         dofs = model.slave_dofs
         tolerance = CONTACT_TOLERANCE * model.wall_element_size
         clip = dict(mode="clip")
+        damp = u_start = None
+        if self.dashpot is not None and start is not None and step > 0:
+            damp, u_start = self.dashpot.blocks(state) / step, start[dofs]
         u_s, _, worst = model.wall.implicit_positions(
             model.slave_x0, np.take(p, dofs, out=self._p, **clip), model.slave_s0,
             model.commit(state)["contact"]["anchor"], model.slave_area,
-            np.take(c, dofs, out=self._c, **clip), tolerance, CONTACT_ITERATIONS, out=self._u)
+            np.take(c, dofs, out=self._c, **clip), tolerance, CONTACT_ITERATIONS, out=self._u,
+            damp=damp, start=u_start)
         if not worst <= tolerance:
             raise ContactUpdateError(
                 f"the implicit contact update did not converge in {CONTACT_ITERATIONS} "
@@ -119,3 +131,7 @@ class WallSprings:
 
     def force(self, state, out: np.ndarray | None = None) -> np.ndarray:
         return self.system.contact_force(state, out)
+
+    def damping(self, state, v: np.ndarray, out: np.ndarray | None = None
+                ) -> np.ndarray | None:
+        return None if self.dashpot is None else self.dashpot.force(state, v, out)

@@ -75,12 +75,18 @@ class ImplicitPart(Protocol):
     (:func:`central_difference_steps`)."""
 
     def solve(self, p: np.ndarray, t: float, state: Any, c: np.ndarray,
-              out: np.ndarray | None = None) -> np.ndarray:
-        """u = p + c ⊙ f(u) at time t from the committed ``state`` (dof vectors): ``out`` (which
+              out: np.ndarray | None = None, start: np.ndarray | None = None,
+              step: float = 0.0) -> np.ndarray:
+        """u = p + c ⊙ (f(u) − C_d (u − start)/step) at time t from the committed ``state``
+        (dof vectors; C_d the part's dashpot at ``state``, none: f(u) alone): ``out`` (which
         may be ``p``) written and returned, or a new array (the integrator copies it)."""
 
     def force(self, state: Any, out: np.ndarray | None = None) -> np.ndarray:
         """f of an evaluated (trial) state as a dof vector, into ``out`` as for :meth:`solve`."""
+
+    def damping(self, state: Any, v: np.ndarray, out: np.ndarray | None = None
+                ) -> np.ndarray | None:
+        """C_d v of the part's dashpot at ``state`` (into ``out``), or None without one."""
 
 
 class StepFailure(ArithmeticError):
@@ -670,7 +676,9 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
     The step is min(dt, safety · critical_step(state)), re-evaluated every ``check_every``
     steps on the current state, so the user's ``dt`` is a ceiling and stability is enforced.
     Mass-proportional damping uses the mid-step velocity. With ``implicit`` its forces f_I
-    enter with Newmark's ``beta`` and ``gamma`` (:mod:`fem.implicit_contact`), a_I = M⁻¹ f_I:
+    enter with Newmark's ``beta`` and ``gamma`` (:mod:`fem.implicit_contact`), a_I = M⁻¹ f_I,
+    its dashpot's (if any) with them: f_I − C_d (u_{n+1} − u_n)/h, C_d of the step's start,
+    whose force C_d (u_{n+1} − u_n)/h joins the damping's (and v0 the start's):
     u_{n+1} = u_n + h v_{n+1/2} + β h² (a_I,n+1 − a_I,n), v_{n+1/2} = v_n + ½ h a_n,
     v_{n+1} = v_{n+1/2} + ½ h a_{n+1} + (γ − ½) h (a_I,n+1 − a_I,n).
 
@@ -692,11 +700,15 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
     turns = [tuple(np.empty(n_dofs) for _ in range(3)) for _ in range(2)]
     v_half, cv, du, scratch, c_implicit = (np.empty(n_dofs) for _ in range(5))
     c_mass = damping * mass                                        # C = c M, lumped
-    a_implicit, a_next = np.empty(n_dofs), np.empty(n_dofs)
+    a_implicit, a_next, d_force = np.empty(n_dofs), np.empty(n_dofs), np.empty(n_dofs)
     prev, h_stable, n = start, None, 0
+    dashpot = getattr(implicit, "damping", None)       # an implicit part with a dashpot
     if implicit is not None:
-        np.multiply(_into(a_implicit, implicit.force(start.state, out=a_implicit)), inv_m,
-                    out=a_implicit)
+        f_0 = _into(a_implicit, implicit.force(start.state, out=a_implicit))
+        d_0 = None if dashpot is None else dashpot(start.state, start.v, out=scratch)
+        if d_0 is not None:
+            np.subtract(f_0, d_0, out=f_0)
+        np.multiply(f_0, inv_m, out=a_implicit)
     while prev.t < t_end * (1 - 1e-12):
         if h_stable is None or n % check_every == 0:
             h_stable = safety * critical_step(prev)
@@ -709,8 +721,10 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
             if implicit is not None:
                 coef = beta * h * h
                 np.subtract(u, np.multiply(a_implicit, coef, out=scratch), out=u)  # − β h² a_I,n
-                _into(u, implicit.solve(u, prev.t + h, prev.state,
-                                        np.multiply(inv_m, coef, out=c_implicit), out=u))
+                c_i = np.multiply(inv_m, coef, out=c_implicit)
+                _into(u, implicit.solve(u, prev.t + h, prev.state, c_i, out=u) if dashpot is None
+                      else implicit.solve(u, prev.t + h, prev.state, c_i, out=u, start=prev.u,
+                                          step=h))
             r, trial = evaluate(u, prev.t + h, prev.state)
         except StepFailure as exc:
             raise IntegrationError(f"central differences stopped at t = {prev.t:.6g} s: {exc} "
@@ -719,12 +733,20 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
             raise IntegrationError(f"central differences: non-finite forces at t = "
                                    f"{prev.t + h:.6g} s ({_step_note(h, h_stable / safety)})",
                                    prev)
+        np.subtract(u, prev.u, out=du)
         np.multiply(c_mass, v_half, out=cv)                                    # C v_n+1/2
+        d_1 = None if dashpot is None else dashpot(prev.state, np.multiply(du, 1.0 / h,
+                                                                             out=scratch),
+                                                     out=d_force)     # C_d (u_n+1 − u_n)/h
+        if d_1 is not None:
+            np.add(cv, d_1, out=cv)
         np.multiply(np.negative(np.add(r, cv, out=a), out=a), inv_m, out=a)  # a_n+1
         np.add(v_half, np.multiply(a, 0.5 * h, out=v), out=v)                # v_n+1
-        np.subtract(u, prev.u, out=du)
         if implicit is not None:
-            np.multiply(_into(a_next, implicit.force(trial, out=a_next)), inv_m, out=a_next)
+            f_1 = _into(a_next, implicit.force(trial, out=a_next))
+            if d_1 is not None:
+                np.subtract(f_1, d_1, out=f_1)
+            np.multiply(f_1, inv_m, out=a_next)
             np.multiply(np.subtract(a_next, a_implicit, out=scratch), (gamma - 0.5) * h,
                         out=scratch)
             np.add(v, scratch, out=v)                  # + (γ − ½) h (a_I,n+1 − a_I,n)

@@ -126,12 +126,29 @@ def test_the_dashpot_work_closes_the_trapezoidal_energy_identity():
     assert energy(kin) + kin.work_damping == pytest.approx(energy(start), rel=1e-10)
 
 
-def test_central_differences_refuse_the_contact_damping():
-    with pytest.raises(scenes.SceneError, match="contact_damping"):
-        scenes.load("scenes/reference_discharge.toml",
-                    ["fem.contact_damping=0.1", "analysis.integrator=\"explicit\""])
+def test_the_contact_damping_is_a_fraction_of_critical_below_1():
     with pytest.raises(scenes.SceneError, match="contact_damping"):
         scenes.load("scenes/reference_discharge.toml", ["fem.contact_damping=1"])
+
+
+def test_central_differences_take_the_dashpot_with_the_springs():
+    """Central differences with B = 0.2 (the dashpot implicit with the wall springs, on the
+    backward difference of the step) agree with HHT-α at Δt/2 with the same lumped mass to
+    0.02 in C to 0.03 s, no rezoning (measured 0.006; with the dashpot explicit on the
+    mid-step velocity an element inverted at 0.088 s, the energy balance 4.6 kJ out), and the
+    dashpot's work is in the damping term of both (0.10 J and 0.07 J here)."""
+    from bench.benchmarks.fem_discharge import SCENE, run_once
+    from bench.benchmarks.fem_fixed_schedule import errors
+    base = scenes.load(SCENE, ["analysis.end_time=0.03", "analysis.output_times=[0.01, 0.02, "
+                               "0.03]", "analysis.max_rezonings=0", "fem.output_fields=false",
+                               "fem.contact_damping=0.2"])
+    with tempfile.TemporaryDirectory() as tmp:
+        explicit = run_once(base.with_overrides(["analysis.integrator=\"explicit\""]),
+                            Path(tmp))[0]
+        hht = run_once(base.with_overrides([f"analysis.dt={base.analysis.dt / 2!r}",
+                                            "analysis.mass=\"lumped\""]), Path(tmp))[0]
+    assert max(e[0] for e in errors(explicit, hht).values()) < 0.02
+    assert all(float(ds.energy_damping_dissipation[-1]) > 0 for ds in (explicit, hht))
 
 
 def test_the_contact_damping_brings_the_small_steps_together():

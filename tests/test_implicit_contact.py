@@ -78,6 +78,37 @@ def test_compiled_update_equals_the_numpy_reference(monkeypatch):
     assert moved > 1e-5                                   # the springs act on some nodes
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
     assert got[5, 0] == p[5, 0]
+    n = wall.normal[np.argmin(np.abs(s_ref), axis=1)]          # a dashpot on some normal
+    damp = rng.uniform(0.0, 1e6, 40)[:, None, None] * n[:, :, None] * n[:, None, :]
+    start = p + rng.normal(0.0, 2e-4, p.shape)
+    monkeypatch.setenv(kernels.ENVIRONMENT, "numba")
+    got, _, worst_got = wall.implicit_positions(x_ref, p, s_ref, anchor, area, c, tol, 30,
+                                                damp=damp, start=start)
+    monkeypatch.setenv(kernels.ENVIRONMENT, "numpy")
+    ref_d, _, worst_ref = wall.implicit_positions(x_ref, p, s_ref, anchor, area, c, tol, 30,
+                                                  damp=damp, start=start)
+    assert worst_got <= tol and worst_ref <= tol
+    assert np.abs(ref_d - ref).max() > 1e-7                # the dashpot acts
+    np.testing.assert_allclose(got, ref_d, rtol=0, atol=1e-10 * np.abs(ref_d).max())
+
+
+@pytest.mark.parametrize("backend", kernels.BACKENDS)
+def test_a_dashpot_in_the_nodal_update_meets_the_closed_form(backend, monkeypatch):
+    """A node predicted at p below a frictionless plane with a normal dashpot D = d n nᵀ from
+    the start u_s: u_z = p_z + c(−k u_z − d (u_z − u_s,z)), so u_z = (p_z + c d u_s,z) /
+    (1 + c k + c d), and u_r = p_r (the dashpot acts on the normal only)."""
+    monkeypatch.setenv(kernels.ENVIRONMENT, backend)
+    wall = flat_wall()
+    x_ref = np.array([[0.5, 0.0]])
+    p, start = np.array([[0.01, -2e-3]]), np.array([[0.0, -5e-4]])
+    c, k, d = 4e-6, 1e6 * 0.3, 2e5
+    damp = np.array([[[0.0, 0.0], [0.0, d]]])
+    u, _, worst = wall.implicit_positions(x_ref, p, wall.reference_offsets(x_ref),
+                                          np.zeros((1, 1)), np.array([0.3]), np.full((1, 2), c),
+                                          1e-14, 30, damp=damp, start=start)
+    assert worst <= 1e-14
+    assert u[0, 1] == pytest.approx((-2e-3 + c * d * -5e-4) / (1 + c * k + c * d), rel=1e-12)
+    assert u[0, 0] == pytest.approx(0.01, rel=1e-12)
 
 
 def test_nonconvergence_is_reported():

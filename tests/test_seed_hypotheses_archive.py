@@ -5,12 +5,13 @@ hold on the archives (bench.seed_diagnosis measures them)."""
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bench import archive_index, cli, schema, seed_diagnosis as sd, sweep
+from bench import archive_index, cli, scene, schema, seed_diagnosis as sd, sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 SWEEP = ROOT / "sweeps" / "seed_hypotheses.toml"
@@ -19,7 +20,9 @@ OUT = ROOT / "results" / "seed_hypotheses"
 
 @pytest.fixture(scope="module")
 def runs():
-    """{(sweep label, E): FE discharge archive} of every case of the sweep file."""
+    """{(sweep label, E): FE discharge archive} of every case of the sweep file, whose scene
+    (read by today's loader, so that a key added since at its default is the same scene) is
+    the case's."""
     import argparse
     _, base, axes, _, _ = cli._sweep_cases(argparse.Namespace(scene=str(SWEEP), vary=[],
                                                               only=None, out=None, set=[]))
@@ -31,7 +34,8 @@ def runs():
         entry = index["cases"][case.name]
         assert entry["status"] in ("ok", "cached"), (case.name, entry.get("message"))
         ds = schema.read(OUT / case.name / "fem_discharge.nc")
-        assert ds.attrs["scene_sha256"] == case.sha256, f"{case.name}: archive of another scene"
+        archived = scene.from_dict(tomllib.loads(ds.attrs["scene_toml"]))
+        assert archived.sha256 == case.sha256, f"{case.name}: archive of another scene"
         out[(setting["hypothesis"], case.solid.young)] = ds
     return out
 

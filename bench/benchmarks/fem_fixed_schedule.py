@@ -7,9 +7,8 @@ histories. Here every run of the reference discharge (``scenes/reference_dischar
 seconds) and at no other (``analysis.max_rezonings = 0``: a run whose monitor fires between
 two scheduled rezonings stops there, and is compared up to that time). Runs: HHT-α with the
 scene's Δt, Δt/2, Δt/4 and on to Δt/``--refine`` (consistent mass), HHT-α with Δt/2 and the
-lumped mass, explicit central differences (lumped mass, stable step; not with
-``fem.contact_damping``, which they do not take); ``--set key=value`` overrides the scene for
-every run. Errors at every shared output time: HHT-α against HHT-α
+lumped mass, explicit central differences (lumped mass, stable step); ``--set key=value``
+overrides the scene for every run. Errors at every shared output time: HHT-α against HHT-α
 with half its step (the step error, at each step but the finest), explicit against each HHT-α
 with Δt/2 (the integrator with and without the mass matrix's difference):
 
@@ -146,15 +145,12 @@ def study(every: float, end_time: float, outdir: Path, sample: float = 0.0,
     runs = {name: base.with_overrides([f"analysis.dt={dt / 2 ** k!r}"] if k else [])
             for k, name in enumerate(step_runs(refine))}
     runs["hht_lumped_dt/2"] = runs["hht_dt/2"].with_overrides(["analysis.mass=lumped"])
-    if base.fem.contact_damping == 0:     # (central differences do not take it)
-        runs["explicit"] = base.with_overrides(["analysis.integrator=explicit"])
+    runs["explicit"] = base.with_overrides(["analysis.integrator=explicit"])
     data, stats = {}, {}
     for name, sc in runs.items():
         data[name], stats[name] = run_once(sc, outdir)
     rows = []
     for name, ref in comparisons(refine):
-        if name not in data:
-            continue
         away = errors(data[name], data[ref], lower=EDGE_ZONE)
         for t, (ec, ep, where) in errors(data[name], data[ref], where=True).items():
             rows.append(dict(run=name, reference=ref, time=t, error_C=ec, error_p_n=ep,
