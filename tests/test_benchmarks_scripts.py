@@ -132,6 +132,7 @@ def test_fixed_schedule_refinement_chain_and_its_refusals(capsys):
                                          ("hht_dt/4", "hht_dt/8"), ("hht_dt/8", "hht_dt/16")]
     assert fixed.comparisons(4)[2:] == [("explicit", "hht_dt/2"),
                                         ("explicit", "hht_lumped_dt/2")]
+    assert fixed.comparisons(4, 8)[-1] == ("explicit_dt/8", "hht_lumped_dt/8")
     chain = fixed.step_runs(16)
     rows = [dict(run=a, reference=b, time=0.1, error_C=0.08 / 4 ** k, s_error_C=float(k))
             for k, (a, b) in enumerate(zip(chain, chain[1:]))]
@@ -140,6 +141,8 @@ def test_fixed_schedule_refinement_chain_and_its_refusals(capsys):
     assert row[9:] == pytest.approx((2.0, 2.0, 2.0))
     assert fixed.step_orders(rows[:1], chain) == []
     for argv, word in ((["--refine", "6"], "power of 2"), (["--refine", "2"], "power of 2"),
+                       (["--explicit-at", "1"], "power of 2"),
+                       (["--explicit-at", "3"], "power of 2"),
                        (["--set", "fem.contact_penalty=-1"], "contact_penalty"),
                        (["--set", "fem.no_such_key=1"], "no_such_key")):
         with pytest.raises(SystemExit) as exc:

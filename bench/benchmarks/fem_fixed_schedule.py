@@ -7,8 +7,9 @@ histories. Here every run of the reference discharge (``scenes/reference_dischar
 seconds) and at no other (``analysis.max_rezonings = 0``: a run whose monitor fires between
 two scheduled rezonings stops there, and is compared up to that time). Runs: HHT-α with the
 scene's Δt, Δt/2, Δt/4 and on to Δt/``--refine`` (consistent mass), HHT-α with Δt/2 and the
-lumped mass, explicit central differences (lumped mass, stable step); ``--set key=value``
-overrides the scene for every run. Errors at every shared output time: HHT-α against HHT-α
+lumped mass, explicit central differences (lumped mass, stable step; with ``--explicit-at k``
+also with its step at most Δt/k, against HHT-α with Δt/k and the lumped mass); ``--set
+key=value`` overrides the scene for every run. Errors at every shared output time: HHT-α against HHT-α
 with half its step (the step error, at each step but the finest), explicit against each HHT-α
 with Δt/2 (the integrator with and without the mass matrix's difference):
 
@@ -26,7 +27,7 @@ stops where its mesh monitor fires). Outputs ``results/benchmarks/fem_fixed_sche
 (suffixed ``_to_<t>s`` for another end time than 0.14 s, ``_every_<Δ>s`` for another interval
 than 0.01 s, ``_sampled_<δ>s`` with ``--sample``, ``_mesh_x<f>`` with ``--mesh-factor``, which
 scales every element count of the scene's mesh, ``_refined_<k>`` with ``--refine`` other than
-4, ``_<key>_<value>`` for each ``--set``).
+4, ``_explicit_at_<k>`` with ``--explicit-at``, ``_<key>_<value>`` for each ``--set``).
 
 ``--meshes 0.5,1,2,4`` adds the mesh study: HHT-α with the scene's Δt on the same schedule, with
 every element count of the scene's mesh scaled by each factor. Reported at each output time:
@@ -40,7 +41,8 @@ interval than 0.01 s).
 
     python -m bench.benchmarks.fem_fixed_schedule [--every 0.01] [--end-time 0.14]
                                                   [--sample 0] [--mesh-factor 1]
-                                                  [--refine 4] [--set KEY=VALUE ...]
+                                                  [--refine 4] [--explicit-at 0]
+                                                  [--set KEY=VALUE ...]
                                                   [--meshes 0.5,1,2,4]
 """
 
@@ -72,12 +74,14 @@ def step_runs(refine: int = 4) -> list[str]:
     return ["hht"] + [f"hht_dt/{2 ** k}" for k in range(1, int(round(math.log2(refine))) + 1)]
 
 
-def comparisons(refine: int = 4) -> list[tuple[str, str]]:
+def comparisons(refine: int = 4, explicit_at: int = 0) -> list[tuple[str, str]]:
     """Each HHT-α run against the one with half its step, then explicit against HHT-α with
-    Δt/2 and the consistent and the lumped mass."""
+    Δt/2 and the consistent and the lumped mass; with ``explicit_at`` k, explicit with its step
+    at most Δt/k against HHT-α with Δt/k and the lumped mass."""
     chain = step_runs(refine)
     return list(zip(chain, chain[1:])) + [("explicit", "hht_dt/2"),
-                                          ("explicit", "hht_lumped_dt/2")]
+                                          ("explicit", "hht_lumped_dt/2")] + (
+        [(f"explicit_dt/{explicit_at}", f"hht_lumped_dt/{explicit_at}")] if explicit_at else [])
 
 
 schedule = rezoning_schedule
@@ -135,7 +139,8 @@ def schedule_title(every: float, what: str = "Discharge") -> str:
 
 
 def study(every: float, end_time: float, outdir: Path, sample: float = 0.0,
-          mesh_factor: float = 1.0, refine: int = 4, overrides: list[str] = ()):
+          mesh_factor: float = 1.0, refine: int = 4, overrides: list[str] = (),
+          explicit_at: int = 0):
     base = scenes.load(SCENE, list(overrides))
     base = base.with_overrides(end_time_overrides(base, end_time) + ["fem.output_fields=false"]
                                + schedule_overrides(every, end_time)
@@ -146,11 +151,15 @@ def study(every: float, end_time: float, outdir: Path, sample: float = 0.0,
             for k, name in enumerate(step_runs(refine))}
     runs["hht_lumped_dt/2"] = runs["hht_dt/2"].with_overrides(["analysis.mass=lumped"])
     runs["explicit"] = base.with_overrides(["analysis.integrator=explicit"])
+    if explicit_at:
+        small = base.with_overrides([f"analysis.dt={dt / explicit_at!r}"])
+        runs[f"hht_lumped_dt/{explicit_at}"] = small.with_overrides(["analysis.mass=lumped"])
+        runs[f"explicit_dt/{explicit_at}"] = small.with_overrides(["analysis.integrator=explicit"])
     data, stats = {}, {}
     for name, sc in runs.items():
         data[name], stats[name] = run_once(sc, outdir)
     rows = []
-    for name, ref in comparisons(refine):
+    for name, ref in comparisons(refine, explicit_at):
         away = errors(data[name], data[ref], lower=EDGE_ZONE)
         for t, (ec, ep, where) in errors(data[name], data[ref], where=True).items():
             rows.append(dict(run=name, reference=ref, time=t, error_C=ec, error_p_n=ep,
@@ -318,6 +327,9 @@ def main(argv=None) -> int:
                     help="scale every element count of the scene's mesh (step study)")
     ap.add_argument("--refine", type=int, default=4,
                     help="finest HHT-α step of the step study, Δt/REFINE (a power of 2, ≥ 4)")
+    ap.add_argument("--explicit-at", type=int, default=0,
+                    help="add explicit with its step at most Δt/K against HHT-α with Δt/K and "
+                         "the lumped mass (a power of 2; 0: none)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="scene override for every run (repeatable), e.g. "
                          "fem.contact_penalty=300")
@@ -334,6 +346,9 @@ def main(argv=None) -> int:
         ap.error(f"--mesh-factor {args.mesh_factor:g}: allowed > 0")
     if args.refine < 4 or args.refine & (args.refine - 1):
         ap.error(f"--refine {args.refine}: allowed a power of 2, ≥ 4")
+    if args.explicit_at < 0 or args.explicit_at & (args.explicit_at - 1) or \
+            args.explicit_at == 1:
+        ap.error(f"--explicit-at {args.explicit_at}: allowed 0 or a power of 2, ≥ 2")
     try:
         scenes.load(SCENE, args.set)
     except scenes.SceneError as exc:
@@ -359,7 +374,7 @@ def main(argv=None) -> int:
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         base, rows, stats = study(args.every, args.end_time, Path(tmp), args.sample,
-                                  args.mesh_factor, args.refine, args.set)
+                                  args.mesh_factor, args.refine, args.set, args.explicit_at)
     text = report(base, rows, stats, args.every, args.refine)
     print(text)
     ds = xr.Dataset({k: ("row", [r[k] for r in rows])
@@ -369,7 +384,8 @@ def main(argv=None) -> int:
             + ("" if args.every == 0.01 else f"_every_{args.every:g}s")
             + (f"_sampled_{args.sample:g}s" if args.sample > 0 else "")
             + ("" if args.mesh_factor == 1 else f"_mesh_x{args.mesh_factor:g}")
-            + ("" if args.refine == 4 else f"_refined_{args.refine}") + suffix)
+            + ("" if args.refine == 4 else f"_refined_{args.refine}")
+            + (f"_explicit_at_{args.explicit_at}" if args.explicit_at else "") + suffix)
     archive(ds, name, "FE discharge on a fixed rezoning schedule")
     write_text_atomic(RESULTS / f"{name}.md", text)
     return 0
