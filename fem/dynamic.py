@@ -500,6 +500,9 @@ def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: flo
         wave_speed = math.sqrt(p_wave_modulus(scene.solid.young, scene.solid.poisson)
                                / scene.solid.density)
         springs = WallSprings(system, dashpot) if EXPLICIT_CONTACT == "implicit" else None
+        if dashpot is not None and springs is None:
+            raise ValueError("fem.contact_damping needs the wall springs of central "
+                             "differences implicit (fem.dynamic.EXPLICIT_CONTACT)")
         k_contact = None if springs else _contact_stiffness(model)
 
         def critical(kin):

@@ -5,7 +5,7 @@ static solver's callback drives the dynamics unchanged; ``C = damping · M`` is 
 mass-proportional damping, to which HHT-α adds a ``dashpot``'s C_d(state) if given (the wall's
 contact damping, :class:`fem.contact_damping.WallDashpot`: ``matrix(state)`` and
 ``force(state, v)`` = C_d v), taken at the state a step starts from and held through the
-step. Both integrators are generators: they yield a :class:`Kinematics`
+step, and central differences an implicit part's (:class:`ImplicitPart`). Both integrators are generators: they yield a :class:`Kinematics`
 (the accepted state) and a :class:`StepInfo` after every accepted step, and the caller decides
 what to write and when to stop. Path-dependent state at quadrature points is an opaque object
 passed in and out of the callbacks and replaced only when a step is accepted.
