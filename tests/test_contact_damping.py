@@ -134,9 +134,9 @@ def test_the_contact_damping_is_a_fraction_of_critical_below_1():
 def test_central_differences_take_the_dashpot_with_the_springs():
     """Central differences with B = 0.2 (the dashpot implicit with the wall springs, on the
     backward difference of the step) agree with HHT-α at Δt/2 with the same lumped mass to
-    0.02 in C to 0.03 s, no rezoning (measured 0.006; with the dashpot explicit on the
+    0.02 in C to 0.03 s, no rezoning (measured 0.008; with the dashpot explicit on the
     mid-step velocity an element inverted at 0.088 s, the energy balance 4.6 kJ out), and the
-    dashpot's work is in the damping term of both (0.10 J and 0.07 J here)."""
+    dashpot's work is in the damping term of both (0.10 J and 0.05 J here)."""
     from bench.benchmarks.fem_discharge import SCENE, run_once
     from bench.benchmarks.fem_fixed_schedule import errors
     base = scenes.load(SCENE, ["analysis.end_time=0.03", "analysis.output_times=[0.01, 0.02, "
