@@ -277,10 +277,10 @@ class RigidWall:
         """Displacements u (ns, 2) of the slave nodes with u = p + c ⊙ f(u), f the contact
         force of :meth:`evaluate` with the :meth:`switches` of the predictor p held
         (:mod:`fem.implicit_contact`): (u, most Newton iterations, largest final residual in
-        m); with ``damp`` D (ns, 2, 2) and ``start`` u_s, f(u) − D (u − u_s) (a dashpot). Node by node in the compiled loop of
-        :mod:`fem.contact_kernel` on the numba backend (u into ``out`` if given), else all
-        nodes together by :func:`fem.implicit_contact.implicit_contact_positions`, its
-        reference."""
+        m); with ``damp`` D (ns, 2, 2) and ``start`` u_s, f(u) − D (u − u_s) in place of f(u)
+        (a dashpot). Node by node in the compiled loop of :mod:`fem.contact_kernel` on the
+        numba backend (u into ``out`` if given), else all nodes together by
+        :func:`fem.implicit_contact.implicit_contact_positions`, its reference."""
         from fem import kernels
         if kernels.backend() != "numba":
             from fem.implicit_contact import implicit_contact_positions

@@ -71,8 +71,7 @@ class WallDashpot:
     def force(self, state, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """C_w v, the dashpot forces (a dof vector, into ``out`` if given)."""
         c, n = self._active(state)
-        f = np.zeros(self.ndofs) if out is None else out
-        if out is not None:
-            f[...] = 0.0
+        f = np.empty(self.ndofs) if out is None else out
+        f.fill(0.0)
         f[self.dofs] = (c * np.einsum("nk,nk->n", v[self.dofs], n))[:, None] * n
         return f
