@@ -49,6 +49,7 @@ class WallDashpot:
         self.coefficient = critical_coefficient(fraction, row[self.dofs[:, 0]],
                                                 model.wall.penalty * model.slave_area)
         self.ndofs = row.size
+        self._pattern = model._pattern
         self._rows = np.repeat(self.dofs, 2, axis=1).ravel()    # (r r z z) of each node's block
         self._cols = np.tile(self.dofs, (1, 2)).ravel()         # (r z r z)
 
@@ -67,6 +68,11 @@ class WallDashpot:
                             shape=(self.ndofs, self.ndofs))
         mat.eliminate_zeros()
         return mat
+
+    def added_to(self, k: sp.csr_matrix, factor: float, state) -> sp.csr_matrix:
+        """k + factor · C_w of ``state`` (a tangent of the model's sparsity pattern, whose
+        structure the node blocks keep: :meth:`fem.sparsity.SparsityPattern.add_node_blocks`)."""
+        return self._pattern.add_node_blocks(k, self.dofs, factor * self.blocks(state))
 
     def force(self, state, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """C_w v, the dashpot forces (a dof vector, into ``out`` if given)."""

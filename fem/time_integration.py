@@ -3,8 +3,9 @@
 ``R(u, t)`` is the static residual of the model (internal + contact − external forces), so a
 static solver's callback drives the dynamics unchanged; ``C = damping · M`` is optional
 mass-proportional damping, to which HHT-α adds a ``dashpot``'s C_d(state) if given (the wall's
-contact damping, :class:`fem.contact_damping.WallDashpot`: ``matrix(state)`` and
-``force(state, v)`` = C_d v), taken at the state a step starts from and held through the
+contact damping, :class:`fem.contact_damping.WallDashpot`: ``matrix(state)``,
+``force(state, v)`` = C_d v, and ``added_to(K, c, state)`` = K + c C_d in K's structure for the
+iteration matrix), taken at the state a step starts from and held through the
 step, and central differences an implicit part's (:class:`ImplicitPart`). Both integrators are generators: they yield a :class:`Kinematics`
 (the accepted state) and a :class:`StepInfo` after every accepted step, and the caller decides
 what to write and when to stop. Path-dependent state at quadrature points is an opaque object
@@ -474,8 +475,6 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
     predictor[~free] = un[~free]
     scale = max(reference_force, 1e-300)
     c_mass = 1.0 / (b_ * dt * dt) + (1.0 + a_) * damping * g_ / (b_ * dt)
-    c_d_free = None if c_d is None or not c_d.nnz else \
-        (1.0 + a_) * g_ / (b_ * dt) * sp.csc_matrix(c_d)[free][:, free]
     try:
         start, _ = admissible_update(un, predictor - un)   # halved towards u_n if inadmissible
         if start is None:
@@ -485,9 +484,8 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
         for it in range(1, ctl.max_iterations + 1):
             if norm <= ctl.tolerance:
                 break
-            jac = matrix(mass, k, c_mass, 1.0 + a_, free)
-            if c_d_free is not None:
-                jac = jac + c_d_free
+            k_d = k if dashpot is None else dashpot.added_to(k, g_ / (b_ * dt), prev.state)
+            jac = matrix(mass, k_d, c_mass, 1.0 + a_, free)
             du = np.zeros_like(u)
             try:
                 du[free] = -OrderedFactor(jac).solve(g[free])

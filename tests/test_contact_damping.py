@@ -20,6 +20,7 @@ import scipy.sparse as sp
 
 from bench import scene as scenes
 from fem.contact_damping import WallDashpot, critical_coefficient
+from fem.sparsity import SparsityPattern
 from fem.time_integration import StepControl, hht_steps, initial_kinematics
 
 
@@ -29,8 +30,12 @@ def contact_state(active, normal):
 
 
 def fake_model(k, dofs, area):
-    return SimpleNamespace(slave_dofs=np.asarray(dofs, np.intp), slave_area=np.asarray(area),
-                           wall=SimpleNamespace(penalty=k))
+    """Slave nodes with their dofs, tributary areas and penalty; each node's block its own
+    "element" of the sparsity pattern."""
+    dofs = np.asarray(dofs, np.intp)
+    return SimpleNamespace(slave_dofs=dofs, slave_area=np.asarray(area),
+                           wall=SimpleNamespace(penalty=k),
+                           _pattern=SparsityPattern(dofs.T, int(dofs.max()) + 1))
 
 
 def test_the_dashpot_acts_on_the_normal_of_the_nodes_in_contact():
@@ -67,9 +72,10 @@ class NodeOnSprings:
         self.k = omega ** 2
         self.mass = sp.identity(2, format="csr")
         self.state = contact_state([True], [normal])
+        self.tangent = SparsityPattern(np.array([[0], [1]]), 2).matrix(self.k * np.eye(2)[None])
 
     def residual_and_tangent(self, u, t, state):
-        return self.k * u, sp.csr_matrix(self.k * np.eye(2)), state
+        return self.k * u, self.tangent, state
 
     def residual(self, u, t, state):
         return self.k * u, state
