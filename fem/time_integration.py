@@ -6,8 +6,10 @@ mass-proportional damping, to which HHT-α adds a ``dashpot``'s C_d(state) if gi
 contact damping, :class:`fem.contact_damping.WallDashpot`: ``matrix(state)``,
 ``force(state, v)`` = C_d v, and ``added_to(K, c, state)`` = K + c C_d in K's structure for the
 iteration matrix), taken at the state a step starts from and held through the
-step, and central differences an implicit part's (:class:`ImplicitPart`). Both integrators are generators: they yield a :class:`Kinematics`
-(the accepted state) and a :class:`StepInfo` after every accepted step, and the caller decides
+step (its work is trapezoidal in the damping forces of the equations at t_n and t_n+1, each
+with its own step's C_d: the trapezoidal rule's energy identity at α = 0), and central
+differences an implicit part's (:class:`ImplicitPart`). Both integrators are generators:
+they yield a :class:`Kinematics` (the accepted state) and a :class:`StepInfo` after every accepted step, and the caller decides
 what to write and when to stop. Path-dependent state at quadrature points is an opaque object
 passed in and out of the callbacks and replaced only when a step is accepted.
 
@@ -117,6 +119,8 @@ class Kinematics:
     state: Any
     work_residual: float = 0.0  # ∫ R · du (trapezoidal)
     work_damping: float = 0.0   # ∫ C v · du, dissipated by the damping
+    damping_force: np.ndarray | None = None  # C v in the equation of motion at t, with a
+    #                                          dashpot's C_d as formed there (None: c M v)
 
     def kinetic_energy(self, mass, scratch: np.ndarray | None = None) -> float:
         """½ vᵀ M v with M a sparse matrix or a lumped vector (M v into ``scratch`` if given,
@@ -294,7 +298,8 @@ def initial_kinematics(system: DynamicSystem, mass, u0: np.ndarray, state0: Any,
         a0[free] = rhs / mass[free]
     else:
         a0[free] = OrderedFactor(sp.csc_matrix(mass)[free][:, free]).solve(rhs)
-    return Kinematics(t0, u0, v0, a0, r0, trial0)
+    return Kinematics(t0, u0, v0, a0, r0, trial0,
+                      damping_force=None if dashpot is None else cv)
 
 
 def apply_mass(mass, x):
@@ -529,8 +534,14 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
             it = ctl.max_iterations + 1
         du_e = u - un
         work = prev.work_residual + 0.5 * float((prev.residual + r) @ du_e)
-        cv = damping_force(0.5 * (v + vn))
-        kin = Kinematics(t1, u, v, a, r, trial, work, prev.work_damping + float(cv @ du_e))
+        if c_d is None:
+            kin = Kinematics(t1, u, v, a, r, trial, work,
+                             prev.work_damping + float(damping_force(0.5 * (v + vn)) @ du_e))
+        else:  # trapezoidal in the forces of the equations at t_n and t_n+1 (C_d may change)
+            f1 = damping_force(v)
+            f0 = damping_force(vn) if prev.damping_force is None else prev.damping_force
+            kin = Kinematics(t1, u, v, a, r, trial, work,
+                             prev.work_damping + 0.5 * float((f0 + f1) @ du_e), f1)
         return _Attempt(True, kin, it - 1, norm)
     except StepFailure as exc:  # raised by a model outside the guarded evaluations
         return _Attempt(False, reason=str(exc))

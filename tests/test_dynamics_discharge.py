@@ -100,6 +100,17 @@ def test_energy_balance_closes_with_alpha_zero(static):
     assert np.max(np.abs(e2["numerical_dissipation"])) < 0.01 * abs(e2["work_gravity"][-1])
 
 
+def test_energy_balance_closes_with_alpha_zero_and_contact_damping(static):
+    """With the contact dashpot (B = 0.2) the trapezoidal identity of the test above holds as
+    without it: the dashpot's work is ½ (f_d,n + f_d,n+1)·Δu with f_d,n the force of the
+    equation at t_n, which the step before formed with its own active set and normals
+    (C_d,n−1 v_n). Taken as C_d,n ½ (v_n + v_n+1)·Δu, the matrix of this step, the balance
+    missed by 1.8e-2 of W_gravity here, where wall nodes open and close; measured 4.1e-5."""
+    e = discharge(static, "analysis.alpha=0.0", "fem.contact_damping=0.2")[2].energy
+    assert e["damping_dissipation"][-1] > 0
+    assert abs(e["numerical_dissipation"][-1]) < 2e-4 * e["work_gravity"][-1]
+
+
 def test_passed_grain_takes_its_energy_out_and_the_balance_still_closes():
     """Soft grain (E = 0.2 MPa) on the coarse silo: elements pass the outlet by 0.3 s. Each
     growth of the passed set goes on from the same (u, v, a) with the new set's residual, and
