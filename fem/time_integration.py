@@ -3,9 +3,8 @@
 ``R(u, t)`` is the static residual of the model (internal + contact − external forces), so a
 static solver's callback drives the dynamics unchanged; ``C = damping · M`` is optional
 mass-proportional damping, to which HHT-α adds a ``dashpot``'s C_d(state) if given (the wall's
-contact damping, :class:`fem.contact_damping.WallDashpot`: ``matrix(state)``,
-``force(state, v)`` = C_d v, and ``added_to(K, c, state)`` = K + c C_d in K's structure for the
-iteration matrix), taken at the state a step starts from and held through the
+contact damping, :class:`fem.contact_damping.WallDashpot`: ``force(state, v)`` = C_d v, and
+``added_to(K, c, state)`` = K + c C_d in K's structure for the iteration matrix), taken at the state a step starts from and held through the
 step (its work is trapezoidal in the damping forces of the equations at t_n and t_n+1, each
 with its own step's C_d: the trapezoidal rule's energy identity at α = 0), and central
 differences an implicit part's (:class:`ImplicitPart`). Both integrators are generators:
@@ -422,11 +421,9 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
     t1 = prev.t + dt
     un, vn, an = prev.u, prev.v, prev.a
     base = un + dt * vn + dt * dt * (0.5 - b_) * an        # u_{n+1} = base + β Δt² a_{n+1}
-    c_d = None if dashpot is None else dashpot.matrix(prev.state)
-
     def damping_force(v):
         f = damping * apply_mass(mass, v)
-        return f if c_d is None else f + c_d @ v
+        return f if dashpot is None else f + dashpot.force(prev.state, v)
     old = -a_ * (prev.residual + damping_force(vn))
 
     def kin_of(u):
@@ -534,7 +531,7 @@ def _hht_attempt(system: DynamicSystem, mass, prev: Kinematics, dt: float, p: HH
             it = ctl.max_iterations + 1
         du_e = u - un
         work = prev.work_residual + 0.5 * float((prev.residual + r) @ du_e)
-        if c_d is None:
+        if dashpot is None:
             kin = Kinematics(t1, u, v, a, r, trial, work,
                              prev.work_damping + float(damping_force(0.5 * (v + vn)) @ du_e))
         else:  # trapezoidal in the forces of the equations at t_n and t_n+1 (C_d may change)
