@@ -129,14 +129,18 @@ REZONING_VARIABLES = {
                                      "(values extrapolated)"),
     "yield_returns": ("1", "quadrature points returned onto the yield surface"),
     "max_return_ratio": ("1", "largest stress change by that return over the stress norm"),
+    "acceleration_correction_z": ("m/s2", "mean vertical acceleration correction for the "
+                                          "momentum balance of the grain kept (proportional "
+                                          "to the local acceleration)"),
     "equilibrium_residual_before": ("1", "residual of R + M a relative to the weight, as "
-                                         "transferred"),
-    "equilibrium_residual_projected": ("1", "the same after the stress projection (nodes "
-                                            "fixed, fem.rezone.project_equilibrium)"),
+                                         "transferred (a interpolated)"),
+    "equilibrium_residual_projected": ("1", "the same with a balanced and after the "
+                                            "stress projection (nodes fixed, "
+                                            "fem.rezone.project_equilibrium)"),
     "equilibrium_residual_after": ("1", "the same after the equilibrium iterations: the "
                                         "restart's acceleration solves M a = -R - C v, so this "
-                                        "imbalance is its change from the transferred one, "
-                                        "|M (a - a_transferred)| relative to the weight"),
+                                        "imbalance is its change from the balanced one, "
+                                        "|M (a - a_balanced)| relative to the weight"),
     "kinetic_energy_before_J": ("J", "kinetic energy of the old mesh"),
     "kinetic_energy_after_J": ("J", "kinetic energy of the new mesh"),
     "kinetic_energy_old_field_J": ("J", "kinetic energy of the old grain above the outlet plane"),

@@ -27,7 +27,8 @@ The mesh monitor (:func:`fem.mesh_quality.check_quality` with ``mesh.min_jacobia
 Then, up to ``analysis.max_rezonings`` times, the last state that passed the check is rezoned
 (seed §2.2; :mod:`fem.rezone`): a new mesh is cut from the pattern mesh
 (:func:`discharge_pattern`) along the deformed boundary, the state is mapped onto it, its
-stress projected onto equilibrium and a few equilibrium iterations made
+acceleration's axial resultant balanced, its stress projected onto equilibrium and a few
+equilibrium iterations made
 (:func:`fem.rezone.restore_equilibrium`), and the integration resumes on the new mesh (a new
 :class:`_Phase`: model, system, mass, energy account) from the same time. Without rezonings
 left, the run stops and the last good state is recorded and written.
@@ -587,17 +588,20 @@ def _rezone(scene, phase: _Phase, kin: Kinematics, pattern):
                             gravity_factor=an.dynamic_gravity_factor)
     mass = discharge_mass(model, phase.mass_kind, np.zeros(model.mesh.t.shape[1], bool))
     beta = (1.0 - an.alpha) ** 2 / 4.0 if an.integrator == "hht" else 0.25
-    u_eq, trial_eq, res0, res_projected, res = rezone.restore_equilibrium(
+    restored = rezone.restore_equilibrium(
         probe, mass, moved.state, kin.t, moved.a, moved.v, young=scene.solid.young,
         poisson=scene.solid.poisson, iterations=an.rezone_equilibrium_iterations, dt=an.dt,
         beta=beta, damping=an.damping)
-    new = _Phase(scene, model, u_eq, trial_eq, kin.t, v0=moved.v, offset=moved.u_open,
+    trial_eq = restored.trial
+    new = _Phase(scene, model, restored.u, trial_eq, kin.t, v0=moved.v, offset=moved.u_open,
                  u_start=np.zeros(model.ndofs))
     quality = check_quality(model.x0, new.system.active_cells, scene.mesh.min_jacobian,
                             scene.mesh.min_angle)
-    record = dict(moved.record, scheduled=0, equilibrium_residual_before=res0,
-                  equilibrium_residual_projected=res_projected,
-                  equilibrium_residual_after=res,
+    record = dict(moved.record, scheduled=0,
+                  acceleration_correction_z=restored.acceleration_correction_z,
+                  equilibrium_residual_before=restored.residual_before,
+                  equilibrium_residual_projected=restored.residual_projected,
+                  equilibrium_residual_after=restored.residual_after,
                   stored_energy_before_J=phase.system.elastic_energy(kin.state,
                                                                      moved.kept_fraction),
                   stored_energy_transferred_J=probe.elastic_energy(moved.state),

@@ -43,8 +43,10 @@ reference discharge); :func:`project_equilibrium` corrects it with the nodes fix
 admissible stress of least squared residual, regularised by the complementary energy of the
 change (Newton's method on its convex dual; where equilibrium on the cone exists, in the
 elastic range, the stress change of least complementary energy that cancels the residual, as
-κ → 0). Then ``equilibrium_iterations`` Newton iterations on
-R(u) + M a + C v = 0, with a the transferred acceleration and the iteration matrix
+κ → 0), with the transferred acceleration's axial resultant first corrected to the grain's
+momentum balance (:func:`balance_acceleration`: no stress can remove that part of the residual).
+Then ``equilibrium_iterations`` Newton iterations on
+R(u) + M a + C v = 0, with a that acceleration and the iteration matrix
 K + M/(β Δt²) of HHT-α (the inertia term holds the stress-free zones near the outlet, which
 have no stiffness); the residuals as transferred, after the projection and after the
 iterations, relative to the weight, are recorded.
@@ -471,19 +473,63 @@ def project_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndar
     return out, first, after
 
 
+def balance_acceleration(system, mass, state, t: float, a: np.ndarray, v: np.ndarray, *,
+                         damping: float = 0.0) -> tuple[np.ndarray, float]:
+    """The transferred acceleration with its axial resultant corrected to the momentum balance
+    of the grain kept, Σ (M a)_z = −Σ_z (R_0 + c M v) over the free dofs at u = 0 (Newton's
+    second law for the whole body: gravity, wall contact and damping; the internal forces of
+    any stress have no axial resultant, an axial translation being a rigid motion, so no
+    stress removes a mismatch, and the interpolation does not keep it: on the reference
+    discharge at Δt = 2.5e-4 s, 3 % of the weight at one rezoning). The correction is that of
+    the velocity's momentum, :func:`fem.state_transfer.conserve_momentum` (Δa_z ∝ |a_z| on the
+    free dofs, grain at rest stays at rest). Returns (a, the mean added axial acceleration,
+    m/s²); a model with a fixed axial dof, whose reaction takes any resultant, is returned as
+    it is."""
+    model = system.model
+    axial = np.arange(1, model.ndofs, 2)
+    if np.isin(axial, model.fixed_dofs).any():
+        return a, 0.0
+    r0, _, _ = system.residual_and_tangent(np.zeros(model.ndofs), t, state)
+    free_axial = axial[np.isin(axial, model.free_dofs)]
+    imbalance = float((r0 + apply_mass(mass, a) + damping * apply_mass(mass, v))[free_axial].sum())
+    target = np.array([0.0, momentum(a, mass)[1] - imbalance])
+    balanced, correction = conserve_momentum(a, mass, target, model.free_dofs)
+    return balanced, float(correction[1])
+
+
+@dataclass
+class Restored:
+    """The state after :func:`restore_equilibrium`: displacement and trial state at it, the
+    balanced acceleration, its mean axial correction (m/s²) and the residuals relative to the
+    weight as transferred, after the projection and after the iterations."""
+
+    u: np.ndarray
+    trial: dict
+    a: np.ndarray
+    acceleration_correction_z: float
+    residual_before: float
+    residual_projected: float
+    residual_after: float
+
+
 def restore_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndarray, *,
                         young: float, poisson: float, iterations: int, dt: float, beta: float,
-                        damping: float = 0.0):
-    """:func:`project_equilibrium`, then ``iterations`` Newton iterations of
-    :func:`equilibrate` from its state: (u, trial state, residual as transferred, after the
-    projection, after the iterations)."""
+                        damping: float = 0.0) -> Restored:
+    """The transferred acceleration balanced (:func:`balance_acceleration`), then
+    :func:`project_equilibrium` and ``iterations`` Newton iterations of :func:`equilibrate`
+    from its state; the residual before is that of the transfer as it came (the interpolated
+    acceleration)."""
     matrix = IterationMatrix()
-    projected, res0, res_projected = project_equilibrium(
-        system, mass, state, t, a, v, young=young, poisson=poisson, damping=damping,
+    res0 = equilibrate(system, mass, state, t, a, v, iterations=0, dt=dt, beta=beta,
+                       damping=damping)[2]
+    balanced, correction = balance_acceleration(system, mass, state, t, a, v, damping=damping)
+    projected, _, res_projected = project_equilibrium(
+        system, mass, state, t, balanced, v, young=young, poisson=poisson, damping=damping,
         matrix=matrix)
-    u, trial, _, res = equilibrate(system, mass, projected, t, a, v, iterations=iterations,
-                                   dt=dt, beta=beta, damping=damping, matrix=matrix)
-    return u, trial, res0, res_projected, res
+    u, trial, _, res = equilibrate(system, mass, projected, t, balanced, v,
+                                   iterations=iterations, dt=dt, beta=beta, damping=damping,
+                                   matrix=matrix)
+    return Restored(u, trial, balanced, correction, res0, res_projected, res)
 
 
 EQUILIBRIUM_HALVINGS = 4

@@ -60,10 +60,12 @@ def rezoned_static(sc, res, iterations):
                                                  moved.v, iterations=0, dt=sc.analysis.dt,
                                                  beta=(1 - sc.analysis.alpha) ** 2 / 4)
     else:                       # as the discharge does: the projection, then the iterations
-        u, trial_eq, r0, _, r1 = rezone.restore_equilibrium(
+        restored = rezone.restore_equilibrium(
             system, mass, moved.state, 0.0, moved.a, moved.v, young=sc.solid.young,
             poisson=sc.solid.poisson, iterations=iterations, dt=sc.analysis.dt,
             beta=(1 - sc.analysis.alpha) ** 2 / 4)
+        u, trial_eq = restored.u, restored.trial
+        r0, r1 = restored.residual_before, restored.residual_after
     before = dyn.Snapshot(0.0, res.u, zero, trial, np.zeros(model.mesh.t.shape[1], bool),
                           model=model)
     after = dyn.Snapshot(0.0, u, moved.v, trial_eq,
@@ -135,6 +137,37 @@ def test_the_projection_moves_no_node_and_keeps_the_stored_energy(static):
     e1 = system.elastic_energy(system.residual_and_tangent(u0, 0.0, state)[2])
     assert abs(e1 / e0 - 1.0) < 0.01
     assert state["forces"] is moved.state["forces"]            # the contact is not touched
+
+
+def test_the_balanced_acceleration_keeps_the_axial_momentum_balance(static):
+    """fem.rezone.balance_acceleration: the transferred static state given an acceleration
+    whose axial resultant is 5 % of the weight too large (a downward pull on half the nodes,
+    the others at rest). Balanced, Σ_z (R_0 + M a) over the free dofs is zero to round-off
+    (Newton's second law for the whole body), the nodes at rest stay at rest, the radial
+    components are untouched, and the mean correction times the mass is the mismatch."""
+    sc, res = static
+    moved, system, mass = transferred_static(sc, res)
+    model = moved.model
+    weight = -float(model.f_gravity[1::2].sum())
+    nodes = model.ndofs // 2
+    a = np.zeros(model.ndofs)
+    pulled = np.arange(nodes) % 2 == 0
+    a[1::2][pulled] = -1.0
+    a *= 0.05 * weight / -float(rezone.apply_mass(mass, a)[1::2].sum())
+    u0 = np.zeros(model.ndofs)
+    r0 = system.residual_and_tangent(u0, 0.0, moved.state)[0]
+
+    def imbalance(acc):
+        return float((r0 + rezone.apply_mass(mass, acc))[1::2].sum()) / weight
+
+    assert abs(imbalance(a)) > 0.04
+    balanced, correction = rezone.balance_acceleration(system, mass, moved.state, 0.0, a,
+                                                       moved.v)
+    assert abs(imbalance(balanced)) < 1e-12
+    assert np.all(balanced[1::2][~pulled] == 0.0)
+    assert np.array_equal(balanced[0::2], a[0::2])
+    total = float(rezone.apply_mass(mass, np.ones(model.ndofs))[1::2].sum())
+    assert correction * total == pytest.approx(-imbalance(a) * weight, rel=1e-9)
 
 
 def test_the_associated_return_is_the_closest_point_of_the_cone():
