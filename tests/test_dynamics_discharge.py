@@ -3,7 +3,8 @@ HHT-α against central differences, and damped relaxation to the static solution
 
 The silo is the reference stand-in on a coarse 4 × 15 mesh with a stiffer grain (E = 2e7 Pa,
 so that a few steps of 1 ms resolve the P-wave transit of an element) and the seed's
-Drucker–Prager wheat otherwise. References are named in each test.
+Drucker–Prager wheat otherwise, without the scene's contact damping (the tests that have it
+say so). References are named in each test.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from fem.time_integration import StepControl, hht_steps, initial_kinematics
 
 COARSE = ["mesh.n_radial=4", "mesh.n_cylinder=10", "mesh.n_hopper=5", "solid.young=2e7",
           "analysis.end_time=0.01", "analysis.dt=1e-3", "analysis.output_times=[0.005, 0.01]",
-          "analysis.max_rezonings=0"]
+          "analysis.max_rezonings=0", "fem.contact_damping=0"]
 
 
 def coarse_scene(*more):

@@ -2,8 +2,8 @@
 
 Times, through the ``fem`` source plugin, (1) the static filling of ``scenes/reference.toml``
 (Drucker–Prager grain, rigid wall, 840 quads) and (2) the discharge of
-``scenes/reference_discharge.toml`` with HHT-α (Δt = 1e-3 s) and with explicit central
-differences, each to ``--end-time`` or to the mesh-monitor stop, whichever comes first (the
+``scenes/reference_discharge.toml`` with HHT-α and with explicit central differences, both
+at the case the targets were set for (``DISCHARGE_CASE``: Δt = 1e-3 s, no contact damping), each to ``--end-time`` or to the mesh-monitor stop, whichever comes first (the
 discharge's own wall time; the filling solved before it is reported apart). Every timing is the
 median of ``--repeats`` runs. Each repeat also times one plain scikit-fem assembly of linear
 elasticity plus a sparse LU on a mesh of the same size and connectivity
@@ -46,6 +46,10 @@ from bench.benchmarks._common import (FIRST_REZONING, RESULTS, archive, end_time
 
 STATIC = Path("scenes") / "reference.toml"
 DISCHARGE = Path("scenes") / "reference_discharge.toml"
+DISCHARGE_CASE = ["analysis.dt=1e-3", "fem.contact_damping=0"]
+"""The discharge case timed: the reference scene at the step and damping it had when the
+targets were set (the scene now runs at 2.5e-4 s with B = 0.2, four times the steps), so that
+the timings of code states compare the same work."""
 # Wall-time goals on the 2-core machine, the target column of speed.md: the static reference
 # (a sweep's unit of work) within about 20 plain assembly + LU equivalents, the discharge to
 # 0.5 s with its rezonings under 8 s implicit and 2 s explicit.
@@ -103,7 +107,7 @@ def _one_backend(kernel: str, base, dis) -> dict:
 def measure(repeats: int, end_time: float, kernels=("numba",)) -> dict:
     """{kernel: rows}: the cases run for each kernel backend in turn within every repeat."""
     base = scenes.load(STATIC, ["fem.output_fields=false"])
-    dis = scenes.load(DISCHARGE, ["fem.output_fields=false"])
+    dis = scenes.load(DISCHARGE, ["fem.output_fields=false", *DISCHARGE_CASE])
     dis = dis.with_overrides(end_time_overrides(dis, end_time))
     before = os.environ.get(KERNEL_ENVIRONMENT)
     runs = {k: [] for k in kernels}
