@@ -1,4 +1,4 @@
-"""The archived reference discharge to 2 s (``scenes/reference_discharge_long.toml``, 27
+"""The archived reference discharge to 2 s (``scenes/reference_discharge_long.toml``, 25
 rezonings): it reaches its end time, its mass account and energy balance close at every output
 time, each rezoning keeps the stored energy within the 0.5 % target and meets the other
 transfer targets, and the outflow approaches a steady rate. References: the mass of grain is
@@ -6,7 +6,7 @@ conserved (inside + below the outlet + dropped = initial, to the 1e-6 target); t
 balance with every term computed on its own (fem.dynamic._EnergyAccount) closes to 1 % of the
 work of gravity; a steady discharge rate is the premise of Beverloo's correlation (Beverloo,
 Leniger & van de Velde 1961), so the rates over 1–1.5 s and 1.5–2 s agree within 10 %
-(measured 5 %)."""
+(measured 6 %)."""
 
 from __future__ import annotations
 
@@ -54,8 +54,8 @@ def test_every_rezoning_of_the_long_discharge_meets_the_transfer_targets(archive
     residual after the stress projection and the equilibrium iterations is below 1e-3 of the
     weight, the kinetic energy of the grain kept changes by less than 2 %, and p_n just after
     differs from p_n just before by less than 2 % of the static maximum above the first hopper
-    element row next to the outlet (the rezoning targets; measured at most 9.5e-4, −1.8 % and
-    0.7 % over the 27 rezonings)."""
+    element row next to the outlet (the rezoning targets; measured at most 5.7e-4, −1.8 % and
+    0.70 % over the 25 rezonings)."""
     ds = archive
     assert np.all(ds.rezoning_equilibrium_residual_after.values < 1e-3)
     kinetic = ds.rezoning_kinetic_energy_after_J / ds.rezoning_kinetic_energy_old_field_J - 1
@@ -69,9 +69,9 @@ def test_every_rezoning_of_the_long_discharge_meets_the_transfer_targets(archive
 def test_the_outlet_edge_contact_of_the_long_discharge_does_not_chatter(archive):
     """Over the 2 s discharge the three wall nodes at the outlet edge switch contact status and
     switch back at the next step at fewer than 1 % of their steps (fem.contact_chatter; the
-    rezoning issue's requirement, with the bound of tests/test_rezone_discharge.py; measured 0
-    in 2027 steps), and the wall nodes open and close again at the next step at most once per
-    1000 steps (a chosen bound; measured once in 2027 steps)."""
+    rezoning issue's requirement, with the bound of tests/test_rezone_discharge.py; measured 2
+    in 8025 steps), and the wall nodes open and close again at the next step at most once per
+    1000 steps (a chosen bound; measured 0 in 8025 steps)."""
     stats = json.loads(archive.attrs["solver_stats"])
     steps = stats["discharge_steps"]
     assert stats["discharge_contact_reversals_at_outlet_edge"] < 0.01 * 3 * steps

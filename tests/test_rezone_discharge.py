@@ -1,9 +1,10 @@
 """Rezoning inside the discharge (fem.dynamic with fem.rezone): the wall pressure through a
 rezoning, and a coarse discharge that rezones and carries on.
 
-The silo is the reference stand-in (seed's wheat) on a coarse 6 × 26 mesh; its discharge
-reaches the mesh monitor and is rezoned twice by 0.3 s with central differences (0.091,
-0.240 s) and twice with HHT-α (0.088, 0.183 s).
+The silo is the reference stand-in (seed's wheat) on a coarse 6 × 26 mesh, with the scene's
+step (2.5e-4 s, the explicit step's ceiling too) and contact damping; its discharge reaches
+the mesh monitor and is rezoned twice by 0.3 s with central differences (0.092, 0.239 s) and
+twice with HHT-α (0.088, 0.224 s).
 """
 
 from __future__ import annotations
@@ -281,7 +282,7 @@ def test_discharge_rezones_and_reaches_the_end_time(discharge):
 
 def test_wall_pressure_jump_at_each_rezoning(discharge):
     """The seed's 'discontinuity' check: p_n just before and just after each rezoning differ
-    by < 2 % of the static maximum above the edge zone (the rezoning target; measured 0.2–0.8 %
+    by < 2 % of the static maximum above the edge zone (the rezoning target; measured 0.6–0.8 %
     with both integrators, 7–9 % before the stress projection)."""
     sc, model, out = discharge
     base, _ = output._profiles_on_grid(sc, model, [out.snapshots[0]])
@@ -360,8 +361,8 @@ def test_the_outlet_edge_contact_does_not_chatter(discharge):
     """No wall node's contact opens and closes again at the next step, and the three nodes at
     the outlet edge switch and switch back at fewer than 1 % of their steps (fem.contact_chatter;
     the rezoning issue's requirement that the outlet-edge contact must not chatter: a chattering
-    node reverses at a large share of its steps; 1 % is a chosen bound, measured 1 and 2
-    one-step stick–slip reversals in about 300 steps × 3 nodes)."""
+    node reverses at a large share of its steps; 1 % is a chosen bound, measured 0 in
+    1202 steps × 3 nodes with both integrators; 1 and 2 at Δt = 1e-3 s without damping)."""
     _, _, out = discharge
     assert out.stats["contact_reversals_open_closed"] == 0
     assert out.stats["contact_reversals_at_outlet_edge"] < 0.01 * 3 * out.stats["steps"]

@@ -1,13 +1,14 @@
 """The effect of a rezoning on the solution: the reference discharge (F-bar, E = 0.2 MPa,
-HHT-α Δt = 1 ms) run to 0.03 s without a rezoning, and with one scheduled at 0.02 s, when
+HHT-α Δt = 2.5e-4 s, contact damping B = 0.2) run to 0.03 s without a rezoning, and with one scheduled at 0.02 s, when
 the mesh does not need it (the monitor first fires at about 0.04 s). Both runs solve the same
 problem, so the difference of their wall pressures 0.01 s later is the rezoning's error, what
 the transfer and the restart leave once the grain has responded to them (a comparison of p_n
 just before and just after a rezoning sees only the transfer). The target is 2 % of the static
 maximum above the first hopper element rows next to the outlet (s > 0.3 m, where the
-distorted outlet elements and the grain leaving the wall are; measured 0.32 %, 0.4 % with the
-projection before 220154d) and 5 % anywhere (measured 3.4 %, at the first wall point above the
-outlet edge, s = 0.057 m; 1.0 % at s = 0.12 m before)."""
+distorted outlet elements and the grain leaving the wall are; measured 0.51 %; 0.32 % at
+Δt = 1e-3 s without damping, 0.4 % with the projection before 220154d) and 5 % anywhere
+(measured 4.3 %, at the first wall point above the outlet edge, s = 0.057 m; 3.4 % at Δt =
+1e-3 s; 1.0 % at s = 0.12 m before 220154d)."""
 
 from __future__ import annotations
 
