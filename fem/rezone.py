@@ -500,12 +500,11 @@ def balance_acceleration(system, mass, state, t: float, a: np.ndarray, v: np.nda
 @dataclass
 class Restored:
     """The state after :func:`restore_equilibrium`: displacement and trial state at it, the
-    balanced acceleration, its mean axial correction (m/s²) and the residuals relative to the
-    weight as transferred, after the projection and after the iterations."""
+    acceleration's mean axial correction (m/s²) and the residuals relative to the weight as
+    transferred, after the projection and after the iterations."""
 
     u: np.ndarray
     trial: dict
-    a: np.ndarray
     acceleration_correction_z: float
     residual_before: float
     residual_projected: float
@@ -529,7 +528,7 @@ def restore_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndar
     u, trial, _, res = equilibrate(system, mass, projected, t, balanced, v,
                                    iterations=iterations, dt=dt, beta=beta, damping=damping,
                                    matrix=matrix)
-    return Restored(u, trial, balanced, correction, res0, res_projected, res)
+    return Restored(u, trial, correction, res0, res_projected, res)
 
 
 EQUILIBRIUM_HALVINGS = 4

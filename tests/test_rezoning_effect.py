@@ -1,6 +1,6 @@
 """The effect of a rezoning on the solution: the reference discharge (F-bar, E = 0.2 MPa,
-HHT-α Δt = 2.5e-4 s, contact damping B = 0.2) run to 0.03 s without a rezoning, and with one scheduled at 0.02 s, when
-the mesh does not need it (the monitor first fires at about 0.04 s). Both runs solve the same
+HHT-α Δt = 2.5e-4 s, contact damping B = 0.2) run to 0.03 s without a rezoning, and with one
+scheduled at 0.02 s, when the mesh does not need it (the monitor first fires at about 0.04 s). Both runs solve the same
 problem, so the difference of their wall pressures 0.01 s later is the rezoning's error, what
 the transfer and the restart leave once the grain has responded to them (a comparison of p_n
 just before and just after a rezoning sees only the transfer). The target is 2 % of the static

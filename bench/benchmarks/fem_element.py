@@ -1,9 +1,10 @@
 """The grain element on the reference silo: F-bar against the standard fully integrated quad.
 
 For each element (``fem.element`` = "fbar" and "full") on ``scenes/reference_discharge.toml``
-(seed's wheat, E = 0.2 MPa, Drucker–Prager, HHT-α at the scene's step, rezoning): the static Janssen K
-(material depth, from one radius below the surface), the static p_n at the transition on the
-hopper and on the cylinder side under mesh refinement (×½, ×1, ×2 in each direction), the
+(seed's wheat, E = 0.2 MPa, Drucker–Prager, HHT-α at the scene's step, rezoning): the static
+Janssen K (material depth, from one radius below the surface), the static p_n at the
+transition on the hopper and on the cylinder side under mesh refinement (×½, ×1, ×2 in each
+direction), the
 discharge overpressure C at the output times at the transition (both sides) and its maximum in
 the cylinder and in the hopper (above the first hopper element row next to the outlet), the
 grain mass that has passed the outlet plane, the volume of the yielding grain, the rezonings

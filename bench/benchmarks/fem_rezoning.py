@@ -1,8 +1,8 @@
 """FE discharge with rezoning: the full reference discharge to 0.5 s (seed §2.2 and §4).
 
-On ``scenes/reference_discharge.toml`` (HHT-α at the scene's step, and central differences), through
-the FE source plugin: the median wall time of the discharge step (and of the whole source),
-steps, Newton iterations, rezonings and their times, and for every rezoning of the last run
+On ``scenes/reference_discharge.toml`` (HHT-α at the scene's step, and central differences),
+through the FE source plugin: the median wall time of the discharge step (and of the whole
+source), steps, Newton iterations, rezonings and their times, and for every rezoning of the last run
 the mass and volume change, the momentum correction, the equilibrium residual and the wall
 pressure jump (max |p_n after − p_n before| over the wall and above ``EDGE_ZONE`` m from the
 outlet edge, as fractions of the static maximum). Targets, so that the full discharge is an

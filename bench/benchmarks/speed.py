@@ -3,8 +3,9 @@
 Times, through the ``fem`` source plugin, (1) the static filling of ``scenes/reference.toml``
 (Drucker–Prager grain, rigid wall, 840 quads) and (2) the discharge of
 ``scenes/reference_discharge.toml`` with HHT-α and with explicit central differences, both
-at the case the targets were set for (``DISCHARGE_CASE``: Δt = 1e-3 s, no contact damping), each to ``--end-time`` or to the mesh-monitor stop, whichever comes first (the
-discharge's own wall time; the filling solved before it is reported apart). Every timing is the
+in the case the targets were set for (``DISCHARGE_CASE``: Δt = 1e-3 s, no contact damping),
+each to ``--end-time`` or to the mesh-monitor stop, whichever comes first (the discharge's
+own wall time; the filling solved before it is reported apart). Every timing is the
 median of ``--repeats`` runs. Each repeat also times one plain scikit-fem assembly of linear
 elasticity plus a sparse LU on a mesh of the same size and connectivity
 (:func:`plain_assembly_lu`), so that the static time is also given as a ratio measured in the
