@@ -152,6 +152,12 @@ def _facets(m: skfem.MeshQuad, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 facet_indices = _facets   # public name: the rezoning tags the boundaries of its new meshes
 
 
+def quad_mesh(p: np.ndarray, t: np.ndarray) -> skfem.MeshQuad:
+    """``skfem.MeshQuad(p, t)`` of C-contiguous arrays (given others, scikit-fem copies them and
+    logs a warning for every mesh of more than 1000 nodes or elements)."""
+    return skfem.MeshQuad(np.ascontiguousarray(p), np.ascontiguousarray(t))
+
+
 def silo_mesh(silo: Silo, fill: Fill, mesh: Mesh) -> skfem.MeshQuad:
     """Graded structured mesh of the grain with tagged boundaries (see the module docstring).
 
@@ -169,7 +175,7 @@ def silo_mesh(silo: Silo, fill: Fill, mesh: Mesh) -> skfem.MeshQuad:
     node = np.arange((ny + 1) * (nr + 1)).reshape(ny + 1, nr + 1)
     t = np.vstack([node[:-1, :-1].ravel(), node[:-1, 1:].ravel(),
                    node[1:, 1:].ravel(), node[1:, :-1].ravel()])
-    m = skfem.MeshQuad(p, t)
+    m = quad_mesh(p, t)
     jt = mesh.n_hopper
     chains = {"axis": node[:, 0], "surface": node[-1, :]}
     if silo.flat_bottom:

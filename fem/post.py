@@ -26,6 +26,7 @@ from scipy.optimize import minimize_scalar
 
 from bench import schema
 from fem import axisym
+from fem.mesh import quad_mesh
 
 PROFILE_PARTS = ("hopper", "bottom", "cylinder")
 SECTION_POINTS = 32
@@ -47,7 +48,7 @@ def nodal_field(model, u, values: np.ndarray, passed: np.ndarray | None = None) 
     used = np.unique(cells)
     index = np.full(model.mesh.p.shape[1], -1)
     index[used] = np.arange(used.size)
-    mesh = skfem.MeshQuad(model.positions(u)[:, used], index[cells])
+    mesh = quad_mesh(model.positions(u)[:, used], index[cells])
     basis = skfem.Basis(mesh, skfem.ElementQuad1(), intorder=2)
     mass = skfem.BilinearForm(lambda a, b, w: a * b).assemble(basis)
     rhs = skfem.LinearForm(lambda v, w: w["f"] * v).assemble(basis, f=vals)

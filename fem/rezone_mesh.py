@@ -369,8 +369,8 @@ def rezone_mesh(x_old: np.ndarray, old_mesh: skfem.MeshQuad, pattern: skfem.Mesh
 
 def _tagged_mesh(p, t, pattern, pattern_nodes, a, b, seg_tag, tol) -> skfem.MeshQuad:
     """Step 7: a MeshQuad of (p, t) with the boundary tags carried over."""
-    from fem.mesh import facet_indices
-    m = skfem.MeshQuad(p, t)
+    from fem.mesh import facet_indices, quad_mesh
+    m = quad_mesh(p, t)
     loop = boundary_loop(t)
     ea, eb = loop, np.roll(loop, -1)
     mid = 0.5 * (p[:, ea] + p[:, eb])

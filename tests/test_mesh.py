@@ -239,3 +239,24 @@ def test_write_vtu_rejects_mismatched_field(tmp_path):
     x = np.array([[0.0, 1, 1, 0], [0, 0, 1, 1]])
     with pytest.raises(ValueError, match="point_data"):
         write_vtu(tmp_path / "a.vtu", x, QUAD, point_data={"bad": np.zeros(3)})
+
+
+def test_a_large_mesh_is_built_without_scikit_fem_warnings(caplog):
+    """fem.mesh.quad_mesh hands scikit-fem C-contiguous arrays: a mesh of more than 1000
+    elements given as transposed (Fortran-ordered) arrays logs nothing (scikit-fem warns for
+    each such mesh otherwise, once per rezoning of a discharge) and is the same mesh."""
+    from fem.mesh import quad_mesh
+    n = 40
+    node = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    xy = np.stack(np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0)), -1).reshape(-1, 2)
+    t = np.stack([node[:-1, :-1].ravel(), node[:-1, 1:].ravel(), node[1:, 1:].ravel(),
+                  node[1:, :-1].ravel()], axis=1)
+    p_f, t_f = xy.T, t.T                                           # views, not C-contiguous
+    assert not p_f.flags["C_CONTIGUOUS"] and t_f.shape[1] > 1000
+    with caplog.at_level("WARNING", logger="skfem"):
+        m = quad_mesh(p_f, t_f)
+    assert not [r for r in caplog.records if r.name.startswith("skfem")]
+    assert np.array_equal(m.p, p_f) and np.array_equal(m.t, t_f)
+    with caplog.at_level("WARNING", logger="skfem"):
+        skfem.MeshQuad(p_f, t_f)
+    assert [r for r in caplog.records if r.name.startswith("skfem")]   # the test can fail
