@@ -1,12 +1,13 @@
-"""The archived reference discharge to 2 s (``scenes/reference_discharge_long.toml``, 25
-rezonings): it reaches its end time, its mass account and energy balance close at every output
-time, each rezoning keeps the stored energy within the 0.5 % target and meets the other
-transfer targets, and the outflow approaches a steady rate. References: the mass of grain is
-conserved (inside + below the outlet + dropped = initial, to the 1e-6 target); the energy
-balance with every term computed on its own (fem.dynamic._EnergyAccount) closes to 1 % of the
-work of gravity; a steady discharge rate is the premise of Beverloo's correlation (Beverloo,
-Leniger & van de Velde 1961), so the rates over 1–1.5 s and 1.5–2 s agree within 10 %
-(measured 6 %)."""
+"""The archived reference discharges to 0.5 s (``scenes/reference_discharge.toml``, 5
+rezonings) and to 2 s (``scenes/reference_discharge_long.toml``, 25 rezonings), the rezoning
+issue's targets: each reaches its end time, its mass account and energy balance close at every
+output time, each rezoning keeps the stored energy within the 0.5 % target and meets the other
+transfer targets, and the outflow of the 2 s run approaches a steady rate. References: the mass
+of grain is conserved (inside + below the outlet + dropped = initial, to the 1e-6 target); the
+energy balance with every term computed on its own (fem.dynamic._EnergyAccount) closes to 1 %
+of the work of gravity; a steady discharge rate is the premise of Beverloo's correlation
+(Beverloo, Leniger & van de Velde 1961), so the rates over 1–1.5 s and 1.5–2 s agree within
+10 % (measured 6 %)."""
 
 from __future__ import annotations
 
@@ -16,24 +17,32 @@ import numpy as np
 import pytest
 import xarray as xr
 
-PATH = "results/reference_discharge_long/fem_discharge.nc"
+ARCHIVES = {  # archive: (end time in s, fewest rezonings)
+    "results/reference_discharge/fem_discharge.nc": (0.5, 3),
+    "results/reference_discharge_long/fem_discharge.nc": (2.0, 20)}
+LONG = "results/reference_discharge_long/fem_discharge.nc"
 
 
-@pytest.fixture(scope="module")
-def archive():
+def _open(path):
     try:
-        ds = xr.open_dataset(PATH)
+        ds = xr.open_dataset(path)
     except FileNotFoundError:
-        pytest.skip(f"{PATH} is not archived in this checkout")
+        pytest.skip(f"{path} is not archived in this checkout")
     with ds:
-        yield ds.load()
+        return ds.load()
 
 
-def test_the_long_discharge_reaches_its_end_and_accounts_for_every_kilogram(archive):
-    ds = archive
+@pytest.fixture(scope="module", params=list(ARCHIVES), ids=["to_0.5s", "to_2s"])
+def run(request):
+    """(the archived discharge, its end time, the fewest rezonings it must have made)."""
+    return (_open(request.param), *ARCHIVES[request.param])
+
+
+def test_the_discharge_reaches_its_end_and_accounts_for_every_kilogram(run):
+    ds, end, fewest = run
     stats = json.loads(ds.attrs["solver_stats"])
-    assert ds.attrs["complete"] == 1 and stats["discharge_last_time_s"] == pytest.approx(2.0)
-    assert ds.sizes["rezoning"] >= 20
+    assert ds.attrs["complete"] == 1 and stats["discharge_last_time_s"] == pytest.approx(end)
+    assert ds.sizes["rezoning"] >= fewest
     total = ds.mass_inside_kg + ds.mass_below_outlet_kg + ds.mass_dropped_kg
     assert np.all(np.abs(total.values / float(ds.mass_inside_kg[0]) - 1) < 1e-6)
     e = {k[len("energy_"):]: ds[k].values for k in ds.data_vars if k.startswith("energy_")}
@@ -42,22 +51,25 @@ def test_the_long_discharge_reaches_its_end_and_accounts_for_every_kilogram(arch
     assert np.all(np.abs(jump.values) < 5e-3)
 
 
-def test_the_outflow_approaches_a_steady_rate(archive):
-    m = archive.mass_discharged_kg
+def test_the_outflow_approaches_a_steady_rate():
+    m = _open(LONG).mass_discharged_kg
     rate = lambda a, b: float(m.sel(time=b) - m.sel(time=a)) / (b - a)
     early, late = rate(1.0, 1.5), rate(1.5, 2.0)
     assert early > 0 and abs(late - early) < 0.1 * early
 
 
-def test_every_rezoning_of_the_long_discharge_meets_the_transfer_targets(archive):
+def test_every_rezoning_meets_the_transfer_targets(run):
     """Over the whole run the transfer's errors do not accumulate: at each rezoning the
     residual after the stress projection and the equilibrium iterations is below 1e-3 of the
-    weight, the kinetic energy of the grain kept changes by less than 2 %, and p_n just after
-    differs from p_n just before by less than 2 % of the static maximum above the first hopper
-    element row next to the outlet (the rezoning targets; measured at most 5.7e-4, −1.8 % and
-    0.70 % over the 25 rezonings)."""
-    ds = archive
+    weight, the axial momentum is kept to round-off, the kinetic energy of the grain kept
+    changes by less than 2 %, and p_n just after differs from p_n just before by less than 2 %
+    of the static maximum above the first hopper element row next to the outlet (the rezoning
+    targets; measured at most 5.7e-4, −1.8 % and 0.70 % over the 25 rezonings of the 2 s run,
+    5.7e-4, −1.8 % and 0.33 % over the 5 of the 0.5 s run)."""
+    ds = run[0]
     assert np.all(ds.rezoning_equilibrium_residual_after.values < 1e-3)
+    np.testing.assert_allclose(ds.rezoning_momentum_after_z.values,
+                               ds.rezoning_momentum_before_z.values, rtol=1e-9)
     kinetic = ds.rezoning_kinetic_energy_after_J / ds.rezoning_kinetic_energy_old_field_J - 1
     assert np.all(np.abs(kinetic.values) < 0.02)
     hopper = np.flatnonzero(ds.part.values == "hopper")
@@ -66,13 +78,13 @@ def test_every_rezoning_of_the_long_discharge_meets_the_transfer_targets(archive
     assert np.all(jump.max(axis=1) < 0.02 * float(ds.p_n_static.max()))
 
 
-def test_the_outlet_edge_contact_of_the_long_discharge_does_not_chatter(archive):
-    """Over the 2 s discharge the three wall nodes at the outlet edge switch contact status and
+def test_the_outlet_edge_contact_does_not_chatter(run):
+    """Over each discharge the three wall nodes at the outlet edge switch contact status and
     switch back at the next step at fewer than 1 % of their steps (fem.contact_chatter; the
     rezoning issue's requirement, with the bound of tests/test_rezone_discharge.py; measured 2
-    in 8025 steps), and the wall nodes open and close again at the next step at most once per
-    1000 steps (a chosen bound; measured 0 in 8025 steps)."""
-    stats = json.loads(archive.attrs["solver_stats"])
+    in 8025 steps and 2 in 2005), and the wall nodes open and close again at the next step at
+    most once per 1000 steps (a chosen bound; measured 0 in both)."""
+    stats = json.loads(run[0].attrs["solver_stats"])
     steps = stats["discharge_steps"]
     assert stats["discharge_contact_reversals_at_outlet_edge"] < 0.01 * 3 * steps
     assert stats["discharge_contact_reversals_open_closed"] <= steps / 1000
