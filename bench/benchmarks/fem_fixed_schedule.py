@@ -27,7 +27,9 @@ stops where its mesh monitor fires). Outputs ``results/benchmarks/fem_fixed_sche
 (suffixed ``_to_<t>s`` for another end time than 0.14 s, ``_every_<Δ>s`` for another interval
 than 0.01 s, ``_sampled_<δ>s`` with ``--sample``, ``_mesh_x<f>`` with ``--mesh-factor``, which
 scales every element count of the scene's mesh, ``_refined_<k>`` with ``--refine`` other than
-4, ``_explicit_at_<k>`` with ``--explicit-at``, ``_<key>_<value>`` for each ``--set``).
+4, ``_explicit_at_<k>`` with ``--explicit-at``, ``_<key>_<value>`` for each ``--set``); the
+archive records the study's scene (``scene_toml``, at the scene's Δt), the hash of the scene
+file as loaded (``scene_file_sha256``) and the ``--set`` overrides (``scene_overrides``).
 
 ``--meshes 0.5,1,2,4`` adds the mesh study: HHT-α with the scene's Δt on the same schedule, with
 every element count of the scene's mesh scaled by each factor. Reported at each output time:
@@ -49,6 +51,7 @@ interval than 0.01 s).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import tempfile
 from pathlib import Path
@@ -379,7 +382,10 @@ def main(argv=None) -> int:
     print(text)
     ds = xr.Dataset({k: ("row", [r[k] for r in rows])
                      for k in ("run", "reference", "time", "error_C", "error_p_n", "s_error_C",
-                               "error_C_above_edge_zone")})
+                               "error_C_above_edge_zone")},
+                    attrs={"scene_toml": base.to_toml(),
+                           "scene_file_sha256": scenes.load(SCENE).sha256,
+                           "scene_overrides": json.dumps(list(args.set))})
     name = ("fem_fixed_schedule" + ("" if args.end_time == 0.14 else f"_to_{args.end_time:g}s")
             + ("" if args.every == 0.01 else f"_every_{args.every:g}s")
             + (f"_sampled_{args.sample:g}s" if args.sample > 0 else "")
