@@ -2,7 +2,8 @@
 rezonings) and to 2 s (``scenes/reference_discharge_long.toml``, 25 rezonings), the rezoning
 issue's targets: each reaches its end time, its mass account and energy balance close at every
 output time, each rezoning keeps the stored energy within the 0.5 % target and meets the other
-transfer targets, and the outflow of the 2 s run approaches a steady rate. References: the mass
+transfer targets, the outflow of the 2 s run approaches a steady rate, and the scene's
+fixed-schedule step study meets the convergence targets. References: the mass
 of grain is conserved (inside + below the outlet + dropped = initial, to the 1e-6 target); the
 energy balance with every term computed on its own (fem.dynamic._EnergyAccount) closes to 1 %
 of the work of gravity; a steady discharge rate is the premise of Beverloo's correlation
@@ -17,10 +18,13 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from bench import scene
+
 ARCHIVES = {  # archive: (end time in s, fewest rezonings)
     "results/reference_discharge/fem_discharge.nc": (0.5, 3),
     "results/reference_discharge_long/fem_discharge.nc": (2.0, 20)}
 LONG = "results/reference_discharge_long/fem_discharge.nc"
+FIXED_SCHEDULE = "results/benchmarks/fem_fixed_schedule_to_0.5s_sampled_0.01s.nc"
 
 
 def _open(path):
@@ -89,3 +93,21 @@ def test_the_outlet_edge_contact_does_not_chatter(run):
     assert stats["discharge_contact_reversals_at_outlet_edge"] < 0.01 * 3 * steps
     assert stats["discharge_contact_reversals_open_closed"] <= steps / 1000
     assert stats["discharge_contact_switches_stick_slip"] > 0
+
+
+def test_the_scene_converges_on_a_fixed_rezoning_schedule():
+    """The fixed-schedule study of the reference discharge (bench/benchmarks/fem_fixed_schedule.py
+    with --end-time 0.5 --sample 0.01: every run rezoned at the same 49 times), run on today's
+    scene file without overrides: at each of the 50 sampled times C is within 0.02 (max over
+    the wall above the first hopper element row) and p_n within 1 % (L2 over the wall), for
+    the scene's Δt against Δt/2 and for explicit against HHT-α at Δt/2 with the same lumped
+    mass (the rezoning issue's convergence targets; measured at most 0.0191 and 0.0097 in C,
+    0.15 % and 0.12 % in p_n)."""
+    ds = _open(FIXED_SCHEDULE)
+    assert ds.attrs["scene_file_sha256"] == scene.load("scenes/reference_discharge.toml").sha256
+    assert json.loads(ds.attrs["scene_overrides"]) == []
+    for run_name, reference in (("hht", "hht_dt/2"), ("explicit", "hht_lumped_dt/2")):
+        rows = (ds.run.values == run_name) & (ds.reference.values == reference)
+        assert rows.sum() == 50, (run_name, reference)
+        assert np.all(ds.error_C.values[rows] < 0.02), (run_name, reference)
+        assert np.all(ds.error_p_n.values[rows] < 0.01), (run_name, reference)
