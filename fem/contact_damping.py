@@ -50,8 +50,6 @@ class WallDashpot:
                                                 model.wall.penalty * model.slave_area)
         self.ndofs = row.size
         self._pattern = model._pattern
-        self._rows = np.repeat(self.dofs, 2, axis=1).ravel()    # (r r z z) of each node's block
-        self._cols = np.tile(self.dofs, (1, 2)).ravel()         # (r z r z)
 
     def _active(self, state) -> tuple[np.ndarray, np.ndarray]:
         forces = state["forces"]
@@ -61,13 +59,6 @@ class WallDashpot:
         """c n nᵀ (ns, 2, 2) of each slave node in contact in ``state`` (0 for the others)."""
         c, n = self._active(state)
         return c[:, None, None] * n[:, :, None] * n[:, None, :]
-
-    def matrix(self, state) -> sp.csr_matrix:
-        """C_w (ndofs × ndofs) of the nodes in contact in ``state``."""
-        mat = sp.csr_matrix((self.blocks(state).ravel(), (self._rows, self._cols)),
-                            shape=(self.ndofs, self.ndofs))
-        mat.eliminate_zeros()
-        return mat
 
     def added_to(self, k: sp.csr_matrix, factor: float, state) -> sp.csr_matrix:
         """k + factor · C_w of ``state`` (a tangent of the model's sparsity pattern, whose

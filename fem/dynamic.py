@@ -488,15 +488,15 @@ def wall_dashpot(scene, model, mass) -> WallDashpot | None:
     return WallDashpot(model, mass, fraction) if fraction > 0 else None
 
 
-def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dt: float,
+def _integrator(scene, system: DischargeSystem, start: Kinematics, mass, dashpot, dt: float,
                 stats: dict, matrix: IterationMatrix | None = None):
     """The step generator the scene asks for, from ``start``: HHT-α with the scene's step as its
     nominal one (``dt``, the last step taken, only when adaptive: a restart after a cut-back or
     a step clipped to an output time must not lower the nominal step for the rest of the run),
-    or central differences with the critical step of the current mesh and contact springs."""
+    or central differences with the critical step of the current mesh and contact springs;
+    ``dashpot`` the phase's wall dashpot on ``mass`` (:meth:`_Phase.set_mass`), or None."""
     an, fem, model = scene.analysis, scene.fem, system.model
     outputs = sorted(set(float(t) for t in (*an.output_times, *an.rezone_times)))
-    dashpot = wall_dashpot(scene, model, mass)
     if an.integrator == "explicit":
         wave_speed = math.sqrt(p_wave_modulus(scene.solid.young, scene.solid.poisson)
                                / scene.solid.density)
@@ -543,15 +543,20 @@ class _Phase:
         self.mass_kind = "lumped" if an.integrator == "explicit" else an.mass
         passed = passed_elements(model.positions(u0), model.mesh.t)
         self.system.set_passed(passed)
-        self.mass = discharge_mass(model, self.mass_kind, passed)
+        self.scene = scene
+        self.set_mass(discharge_mass(model, self.mass_kind, passed))
         self.kin = initial_kinematics(self.system, self.mass, u0, state0, t0, v0=v0,
-                                      damping=an.damping,
-                                      dashpot=wall_dashpot(scene, model, self.mass))
+                                      damping=an.damping, dashpot=self.dashpot)
         if zero_acceleration:
             self.kin = replace(self.kin, a=np.zeros_like(self.kin.a))
         self.energy = _EnergyAccount(self.system, self.kin, self.mass)
         self.offset = np.zeros(model.ndofs) if offset is None else offset
         self.u_start = u0.copy() if u_start is None else u_start
+
+    def set_mass(self, mass) -> None:
+        """The phase's mass and the wall dashpot on it (:func:`wall_dashpot`)."""
+        self.mass = mass
+        self.dashpot = wall_dashpot(self.scene, self.model, mass)
 
     def snapshot(self, kin: Kinematics) -> Snapshot:
         """The state ``kin`` kept for the outputs: copies (an explicit step reuses its arrays,
@@ -694,7 +699,8 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
 
     matrix = IterationMatrix()   # HHT-α's, kept through the restarts
     chatter, edge_s = ChatterCount(), outlet_edge_s(model.wall)
-    gen = _integrator(scene, phase.system, kin, phase.mass, dt_next, stats, matrix)
+    gen = _integrator(scene, phase.system, kin, phase.mass, phase.dashpot, dt_next, stats,
+                      matrix)
     while True:
         try:
             kin, info = next(gen)
@@ -752,7 +758,8 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
             last_rezone_time = rezone_from.t
             last_good = kin = phase.kin
             chatter.restart()
-            gen = _integrator(scene, phase.system, kin, phase.mass, dt_next, stats, matrix)
+            gen = _integrator(scene, phase.system, kin, phase.mass, phase.dashpot, dt_next,
+                              stats, matrix)
             continue
         if progress is not None:
             progress(kin.t / an.end_time, f"discharge t = {kin.t:.4g} s, dt = {info.dt:.3g} s, "
@@ -762,12 +769,13 @@ def run_discharge(scene, model, u_static: np.ndarray, trial_static, *, progress=
         if now_passed is not None and kin.t < an.end_time * (1 - 1e-12):
             inside = phase.energy.inside(kin, phase.mass)
             system.set_passed(now_passed)
-            phase.mass = discharge_mass(mdl, phase.mass_kind, now_passed)
+            phase.set_mass(discharge_mass(mdl, phase.mass_kind, now_passed))
             residual, trial = system.residual(kin.u, kin.t, kin.state)
             kin = replace(kin, residual=residual, state=trial)
             phase.energy.restart(kin, phase.mass, inside)
             stats["restarts"] += 1
-            gen = _integrator(scene, system, kin, phase.mass, dt_next, stats, matrix)
+            gen = _integrator(scene, system, kin, phase.mass, phase.dashpot, dt_next, stats,
+                              matrix)
     if stop_reason != "end_time" and last_good.t > snapshots[-1].t:
         snap = phase.snapshot(last_good)
         snapshots.append(snap)

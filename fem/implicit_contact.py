@@ -98,6 +98,7 @@ class WallSprings:
     def __init__(self, system, dashpot=None):
         self.system = system
         self.dashpot = dashpot      # a fem.contact_damping.WallDashpot, or None
+        self.damping = None if dashpot is None else dashpot.force
         n = system.model.slave_dofs.shape
         self._p, self._c, self._u = np.empty(n), np.empty(n), np.empty(n)   # slave dofs
 
@@ -131,7 +132,3 @@ class WallSprings:
 
     def force(self, state, out: np.ndarray | None = None) -> np.ndarray:
         return self.system.contact_force(state, out)
-
-    def damping(self, state, v: np.ndarray, out: np.ndarray | None = None
-                ) -> np.ndarray | None:
-        return None if self.dashpot is None else self.dashpot.force(state, v, out)

@@ -473,11 +473,12 @@ def project_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndar
     return out, first, after
 
 
-def balance_acceleration(system, mass, state, t: float, a: np.ndarray, v: np.ndarray, *,
+def balance_acceleration(model, mass, r0: np.ndarray, a: np.ndarray, v: np.ndarray, *,
                          damping: float = 0.0) -> tuple[np.ndarray, float]:
     """The transferred acceleration with its axial resultant corrected to the momentum balance
-    of the grain kept, Σ (M a)_z = −Σ_z (R_0 + c M v) over the free dofs at u = 0 (Newton's
-    second law for the whole body: gravity, wall contact and damping; the internal forces of
+    of the grain kept, Σ (M a)_z = −Σ_z (R_0 + c M v) over the free dofs, R_0 = ``r0`` the
+    residual at u = 0 (Newton's second law for the whole body: gravity, wall contact and
+    damping; the internal forces of
     any stress have no axial resultant, an axial translation being a rigid motion, so no
     stress removes a mismatch, and the interpolation does not keep it: on the reference
     discharge at Δt = 2.5e-4 s, 3 % of the weight at one rezoning). The correction is that of
@@ -485,11 +486,9 @@ def balance_acceleration(system, mass, state, t: float, a: np.ndarray, v: np.nda
     free dofs, grain at rest stays at rest). Returns (a, the mean added axial acceleration,
     m/s²); a model with a fixed axial dof, whose reaction takes any resultant, is returned as
     it is."""
-    model = system.model
     axial = np.arange(1, model.ndofs, 2)
     if np.isin(axial, model.fixed_dofs).any():
         return a, 0.0
-    r0, _, _ = system.residual_and_tangent(np.zeros(model.ndofs), t, state)
     free_axial = axial[np.isin(axial, model.free_dofs)]
     imbalance = float((r0 + apply_mass(mass, a) + damping * apply_mass(mass, v))[free_axial].sum())
     target = np.array([0.0, momentum(a, mass)[1] - imbalance])
@@ -518,10 +517,13 @@ def restore_equilibrium(system, mass, state, t: float, a: np.ndarray, v: np.ndar
     :func:`project_equilibrium` and ``iterations`` Newton iterations of :func:`equilibrate`
     from its state; the residual before is that of the transfer as it came (the interpolated
     acceleration)."""
+    model = system.model
+    free = model.free_dofs
     matrix = IterationMatrix()
-    res0 = equilibrate(system, mass, state, t, a, v, iterations=0, dt=dt, beta=beta,
-                       damping=damping)[2]
-    balanced, correction = balance_acceleration(system, mass, state, t, a, v, damping=damping)
+    r0, _ = system.residual(np.zeros(model.ndofs), t, state)
+    res0 = float(np.linalg.norm((r0 + apply_mass(mass, a) + damping * apply_mass(mass, v))[free])
+                 ) / max(float(np.linalg.norm(model.f_gravity[free])), 1e-300)
+    balanced, correction = balance_acceleration(model, mass, r0, a, v, damping=damping)
     projected, _, res_projected = project_equilibrium(
         system, mass, state, t, balanced, v, young=young, poisson=poisson, damping=damping,
         matrix=matrix)

@@ -86,9 +86,9 @@ class ImplicitPart(Protocol):
     def force(self, state: Any, out: np.ndarray | None = None) -> np.ndarray:
         """f of an evaluated (trial) state as a dof vector, into ``out`` as for :meth:`solve`."""
 
-    def damping(self, state: Any, v: np.ndarray, out: np.ndarray | None = None
-                ) -> np.ndarray | None:
-        """C_d v of the part's dashpot at ``state`` (into ``out``), or None without one."""
+    #: ``damping(state, v, out=None)``, C_d v of the part's dashpot at ``state`` (into ``out``),
+    #: or None for a part without a dashpot.
+    damping: Callable[..., np.ndarray] | None
 
 
 class StepFailure(ArithmeticError):
@@ -708,7 +708,7 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
     c_mass = damping * mass                                        # C = c M, lumped
     a_implicit, a_next, d_force = np.empty(n_dofs), np.empty(n_dofs), np.empty(n_dofs)
     prev, h_stable, n = start, None, 0
-    dashpot = getattr(implicit, "damping", None)       # an implicit part with a dashpot
+    dashpot = None if implicit is None else implicit.damping
     if implicit is not None:
         f_0 = _into(a_implicit, implicit.force(start.state, out=a_implicit))
         d_0 = None if dashpot is None else dashpot(start.state, start.v, out=scratch)
@@ -728,9 +728,8 @@ def central_difference_steps(system: DynamicSystem, mass: np.ndarray, start: Kin
                 coef = beta * h * h
                 np.subtract(u, np.multiply(a_implicit, coef, out=scratch), out=u)  # − β h² a_I,n
                 c_i = np.multiply(inv_m, coef, out=c_implicit)
-                _into(u, implicit.solve(u, prev.t + h, prev.state, c_i, out=u) if dashpot is None
-                      else implicit.solve(u, prev.t + h, prev.state, c_i, out=u, start=prev.u,
-                                          step=h))
+                _into(u, implicit.solve(u, prev.t + h, prev.state, c_i, out=u, start=prev.u,
+                                        step=h))
             r, trial = evaluate(u, prev.t + h, prev.state)
         except StepFailure as exc:
             raise IntegrationError(f"central differences stopped at t = {prev.t:.6g} s: {exc} "

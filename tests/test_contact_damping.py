@@ -40,7 +40,8 @@ def fake_model(k, dofs, area):
 
 def test_the_dashpot_acts_on_the_normal_of_the_nodes_in_contact():
     """C_w v = c (n·v) n on each node in contact, 0 on an open node, c = 2B√(m k_N) with m the
-    row-sum mass; C_w is symmetric positive semi-definite, and matrix and forces agree."""
+    row-sum mass; C_w (as HHT-α adds it to a tangent) is symmetric positive semi-definite, and
+    matrix and forces agree."""
     assert critical_coefficient(0.25, 4.0, 9.0) == pytest.approx(2 * 0.25 * 6.0)
     mass = sp.diags([2.0, 2.0, 3.0, 3.0, 5.0, 5.0]).tocsr() + sp.csr_matrix(
         ([1.0, 1.0], ([0, 2], [2, 0])), shape=(6, 6))            # row sums 3, 2, 4, 3, 5, 5
@@ -55,7 +56,7 @@ def test_the_dashpot_acts_on_the_normal_of_the_nodes_in_contact():
     assert f[:2] == pytest.approx(c[0] * 1.0 * n[0])
     assert f[2:4] == pytest.approx(c[1] * (3.0 + 1.0) * np.sqrt(0.5) * n[1])
     assert f[4:] == pytest.approx([0.0, 0.0])
-    mat = dash.matrix(state)
+    mat = dash.added_to(model._pattern.matrix(np.zeros((3, 2, 2))), 1.0, state)   # 0 + C_w
     assert mat @ v == pytest.approx(f)
     dense = mat.toarray()
     assert dense == pytest.approx(dense.T)

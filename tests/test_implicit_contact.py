@@ -125,6 +125,7 @@ class LinearSprings:
     """M ü + K_g u + k ⊙ u = 0: the springs k the implicit part, K_g the explicit one."""
 
     fixed = np.array([], int)
+    damping = None
 
     def __init__(self, k_grain, springs):
         self.k_grain, self.springs = k_grain, springs
@@ -132,7 +133,7 @@ class LinearSprings:
     def residual(self, u, t, state):
         return self.k_grain @ u + self.springs * u, u
 
-    def solve(self, p, t, state, c, out=None):
+    def solve(self, p, t, state, c, out=None, start=None, step=0.0):
         return p / (1.0 + c * self.springs)
 
     def force(self, state, out=None):
@@ -203,7 +204,7 @@ class UnilateralSprings(LinearSprings):
     def residual(self, u, t, state):
         return self.k_grain @ u - self.spring_force(u) - self.load, u
 
-    def solve(self, p, t, state, c, out=None):
+    def solve(self, p, t, state, c, out=None, start=None, step=0.0):
         return np.where(p < 0.0, p / (1.0 + c * self.springs), p)   # exact: p < 0 ⇔ u < 0
 
     def force(self, state, out=None):

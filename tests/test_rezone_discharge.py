@@ -162,8 +162,7 @@ def test_the_balanced_acceleration_keeps_the_axial_momentum_balance(static):
         return float((r0 + rezone.apply_mass(mass, acc))[1::2].sum()) / weight
 
     assert abs(imbalance(a)) > 0.04
-    balanced, correction = rezone.balance_acceleration(system, mass, moved.state, 0.0, a,
-                                                       moved.v)
+    balanced, correction = rezone.balance_acceleration(model, mass, r0, a, moved.v)
     assert abs(imbalance(balanced)) < 1e-12
     assert np.all(balanced[1::2][~pulled] == 0.0)
     assert np.array_equal(balanced[0::2], a[0::2])

@@ -184,11 +184,12 @@ def test_a_restart_keeps_the_scenes_step(static):
     from fem.dynamic import _integrator
     sc = coarse_scene()
     phase = _Phase(sc, fresh(sc), static.u, static.history[-1].trial, 0.0)
-    gen = _integrator(sc, phase.system, phase.kin, phase.mass, sc.analysis.dt / 16, {})
+    gen = _integrator(sc, phase.system, phase.kin, phase.mass, phase.dashpot,
+                      sc.analysis.dt / 16, {})
     _, info = next(gen)
     assert info.dt == pytest.approx(sc.analysis.dt)
     adaptive = coarse_scene("analysis.adaptive=true")
     phase = _Phase(adaptive, fresh(adaptive), static.u, static.history[-1].trial, 0.0)
-    _, info = next(_integrator(adaptive, phase.system, phase.kin, phase.mass,
+    _, info = next(_integrator(adaptive, phase.system, phase.kin, phase.mass, phase.dashpot,
                                adaptive.analysis.dt / 16, {}))
     assert info.dt <= adaptive.analysis.dt / 8
